@@ -1,0 +1,487 @@
+//! The bounded assist-as-needed controller (paper eqs. (3), (7), (10), (12)) and the PD-type
+//! law it is compared against (eq. (23)).
+//!
+//! One call of [`Controller::step`] per control period turns the measured and desired
+//! motion into the command `tau0`, the wrench with `J^T tau = tau0` that
+//! [`crate::tension::distribute`] turns into cable tensions:
+//!
+//! - errors: `e = q - q_d`, `e_dot = q_dot - q_d_dot`, `r = e_dot + eta e` (eq. (3));
+//! - AAN law (10): `tau0 = K_p Tanh(gamma e^3) + K_d Tanh(gamma r^3) + f_hat`;
+//! - PD-type law (23): `tau0 = K_p e + K_d r + f_hat`;
+//! - network (7): `f_hat = W^T sigma(z)`, `z = [1, e, e_dot, e_ddot]`;
+//! - adaptation (12): `W_dot = Proj(Gamma sigma r^T - rho Gamma W)`, integrated by one
+//!   explicit Euler step per period with the safety net `|W|_F <= W_max`.
+//!
+//! The controller never reads a clock: the caller passes the period `dt`.
+
+pub mod dead_zone;
+pub mod rbf;
+
+use crate::math::{Pose, Real, Twist, Vector3, Wrench};
+pub use dead_zone::{dead_zone, dead_zone_vec, scaled_dead_zone};
+pub use rbf::{INPUTS, NetworkInput, RbfNetwork};
+use thiserror::Error;
+
+/// Which control law [`Controller::step`] applies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ControlLaw {
+    /// The bounded assist-as-needed law, eq. (10).
+    Aan,
+    /// The PD-type law, eq. (23) (the paper's `K_d r_dot` read as `K_d r`, spec section 4).
+    Pd,
+}
+
+impl ControlLaw {
+    /// Lower-case name as used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Aan => "aan",
+            Self::Pd => "pd",
+        }
+    }
+}
+
+/// Gains and parameters of the controller, defaults from the paper's Table 1 and spec
+/// section 4. Units follow from `tau0` in (N, N, N m) and errors in (m, m, rad).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ControllerConfig {
+    /// Control law. Default: [`ControlLaw::Aan`].
+    pub law: ControlLaw,
+    /// `eta` of the filtered error `r = e_dot + eta e` (1/s). Default 0.4.
+    pub eta: Real,
+    /// Dead-zone sharpness `gamma` of `tanh(gamma x^3)` (1/m^3 for positions). Default 120.
+    pub gamma: Real,
+    /// Diagonal of `K_p` (N, N, N m). Default (50, 50, 0.2).
+    pub kp: Vector3,
+    /// Diagonal of `K_d` (N, N, N m). Default (150, 150, 1).
+    pub kd: Vector3,
+    /// Adaptation gain: `Gamma = adaptation_gain I` (eq. (12)). Default 12.
+    pub adaptation_gain: Real,
+    /// Forgetting factor `rho` of eq. (12) (dimensionless; `W` decays as `exp(-rho Gamma t)`
+    /// when `r = 0`). Default 1e-4 (sim1); sim2 and sim3 use 0.1.
+    pub rho: Real,
+    /// Centre of each neuron, the same for all 10 inputs (`L = centres.len()`).
+    /// Default: 9 centres evenly spaced in [-7, 7].
+    pub centres: Vec<Real>,
+    /// Variance `p` of each neuron's Gaussian, the same for all inputs. Default 50 each.
+    pub widths: Vec<Real>,
+    /// Bound `W_max` on `|W|_F` enforced by the projection. Default 150.
+    pub w_max: Real,
+    /// Projection boundary-layer width `epsilon` in (0, 1]. Default 0.1.
+    pub epsilon: Real,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self::paper()
+    }
+}
+
+impl ControllerConfig {
+    /// The paper's Table 1 with spec section 4's network (sim1's `rho = 1e-4`).
+    pub fn paper() -> Self {
+        Self {
+            law: ControlLaw::Aan,
+            eta: 0.4,
+            gamma: 120.0,
+            kp: Vector3::new(50.0, 50.0, 0.2),
+            kd: Vector3::new(150.0, 150.0, 1.0),
+            adaptation_gain: 12.0,
+            rho: 1e-4,
+            centres: even_centres(9, -7.0, 7.0),
+            widths: vec![50.0; 9],
+            w_max: 150.0,
+            epsilon: 0.1,
+        }
+    }
+
+    /// Checks every field; the error names the first bad one and its value.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let positive = |field: &'static str, v: Real| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ConfigError {
+                    field,
+                    value: v,
+                    expected: "a finite number > 0",
+                })
+            }
+        };
+        positive("eta", self.eta)?;
+        positive("gamma", self.gamma)?;
+        for k in 0..3 {
+            positive("kp", self.kp[k])?;
+            positive("kd", self.kd[k])?;
+        }
+        positive("adaptation_gain", self.adaptation_gain)?;
+        if !(self.rho.is_finite() && self.rho >= 0.0) {
+            return Err(ConfigError {
+                field: "rho",
+                value: self.rho,
+                expected: "a finite number >= 0",
+            });
+        }
+        if self.centres.is_empty() {
+            return Err(ConfigError {
+                field: "neurons",
+                value: 0.0,
+                expected: "at least 1 neuron",
+            });
+        }
+        if self.widths.len() != self.centres.len() {
+            return Err(ConfigError {
+                field: "widths",
+                value: self.widths.len() as Real,
+                expected: "one width per neuron",
+            });
+        }
+        for &c in &self.centres {
+            if !c.is_finite() {
+                return Err(ConfigError {
+                    field: "centres",
+                    value: c,
+                    expected: "finite numbers",
+                });
+            }
+        }
+        for &p in &self.widths {
+            positive("widths", p)?;
+        }
+        positive("w_max", self.w_max)?;
+        if !(self.epsilon > 0.0 && self.epsilon <= 1.0) {
+            return Err(ConfigError {
+                field: "epsilon",
+                value: self.epsilon,
+                expected: "a number in (0, 1]",
+            });
+        }
+        Ok(())
+    }
+
+    /// Number of neurons `L`.
+    pub fn neurons(&self) -> usize {
+        self.centres.len()
+    }
+}
+
+/// `count` centres evenly spaced in `[lo, hi]` (spec section 4: `mu_i = -7 + 14 (i-1)/8`).
+pub fn even_centres(count: usize, lo: Real, hi: Real) -> Vec<Real> {
+    match count {
+        0 => Vec::new(),
+        1 => vec![0.5 * (lo + hi)],
+        _ => (0..count)
+            .map(|i| lo + (hi - lo) * i as Real / (count - 1) as Real)
+            .collect(),
+    }
+}
+
+/// A configuration field with a bad value.
+#[derive(Clone, Debug, Error, PartialEq)]
+#[error("controller field `{field}` = {value} is invalid: expected {expected}")]
+pub struct ConfigError {
+    /// The field's name.
+    pub field: &'static str,
+    /// The offending value.
+    pub value: Real,
+    /// What the field must be.
+    pub expected: &'static str,
+}
+
+/// Why a control step was refused. The controller's state is unchanged.
+#[derive(Clone, Copy, Debug, Error, PartialEq)]
+pub enum ControlError {
+    /// A measured or desired value is NaN or infinite.
+    #[error("non-finite input to the controller: {0}")]
+    NonFiniteInput(&'static str),
+    /// The control period is not a finite positive number.
+    #[error("control period dt = {0} s is not a finite number > 0")]
+    BadPeriod(Real),
+    /// An intermediate result overflowed (inputs too large for the PD-type law).
+    #[error("the command overflowed: inputs too large")]
+    Overflow,
+}
+
+/// A state restore that does not fit this controller.
+#[derive(Clone, Copy, Debug, Error, PartialEq)]
+pub enum StateError {
+    /// The state holds another number of neurons.
+    #[error("state has {found} weight rows, the controller has {expected} neurons")]
+    Shape {
+        /// Rows in the state.
+        found: usize,
+        /// Neurons in the controller.
+        expected: usize,
+    },
+    /// A weight is NaN or infinite.
+    #[error("state holds a non-finite weight")]
+    NonFinite,
+}
+
+/// The desired motion at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct DesiredState {
+    /// `q_d` (m, m, rad).
+    pub pose: Pose,
+    /// `q_d_dot` (m/s, m/s, rad/s).
+    pub velocity: Twist,
+    /// `q_d_ddot` (m/s^2, m/s^2, rad/s^2).
+    pub acceleration: Twist,
+}
+
+/// The measured motion at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Measurement {
+    /// `q` (m, m, rad).
+    pub pose: Pose,
+    /// `q_dot` (m/s, m/s, rad/s).
+    pub velocity: Twist,
+}
+
+/// What one control step produces: the command and what a log needs.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ControlOutput {
+    /// The command `tau0` (N, N, N m), eq. (10) or (23).
+    pub tau0: Wrench,
+    /// The network term `f_hat = W^T sigma(z)` inside `tau0` (N, N, N m), eq. (7).
+    pub f_hat: Wrench,
+    /// `e = q - q_d` (m, m, rad).
+    pub error: Pose,
+    /// `e_dot` (m/s, m/s, rad/s).
+    pub error_rate: Twist,
+    /// `e_ddot` by backward difference (m/s^2, m/s^2, rad/s^2; 0 at the first step).
+    pub error_accel: Twist,
+    /// `r = e_dot + eta e` (m/s, m/s, rad/s), eq. (3).
+    pub filtered_error: Twist,
+    /// `|W|_F` of the weights that made `f_hat` (before this step's update).
+    pub weight_norm: Real,
+    /// Whether the projection of eq. (12) was active in this step's update.
+    pub projected: bool,
+}
+
+/// Everything the controller remembers between steps; save and restore it to resume a
+/// session or replay a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ControllerState {
+    /// Weight rows of `W` (L rows of 3).
+    pub weights: Vec<Wrench>,
+    /// `e_dot` of the previous step, for the backward difference of `e_ddot`.
+    pub previous_error_rate: Option<Twist>,
+}
+
+/// The controller of eqs. (10)/(23) with the adaptive network of eqs. (7), (12).
+///
+/// All memory is allocated by [`Controller::new`]; [`Controller::step`] allocates nothing,
+/// reads no clock and is deterministic.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    config: ControllerConfig,
+    network: RbfNetwork,
+    update: Vec<Wrench>,
+    previous_error_rate: Option<Twist>,
+}
+
+impl Controller {
+    /// A controller with zero weights; fails on an invalid configuration.
+    pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let network = RbfNetwork::new(&config.centres, &config.widths);
+        let update = vec![Wrench::zeros(); config.neurons()];
+        Ok(Self {
+            config,
+            network,
+            update,
+            previous_error_rate: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.config
+    }
+
+    /// The network (weights and last activations).
+    pub fn network(&self) -> &RbfNetwork {
+        &self.network
+    }
+
+    /// Frobenius norm `|W|_F` of the current weights.
+    pub fn weight_norm(&self) -> Real {
+        self.network.weight_norm()
+    }
+
+    /// A copy of the state (allocates; not for the control loop).
+    pub fn state(&self) -> ControllerState {
+        ControllerState {
+            weights: self.network.weights.clone(),
+            previous_error_rate: self.previous_error_rate,
+        }
+    }
+
+    /// Writes the state into `into`, reusing its memory (allocation-free once sized).
+    pub fn save_state(&self, into: &mut ControllerState) {
+        into.weights.clear();
+        into.weights.extend_from_slice(&self.network.weights);
+        into.previous_error_rate = self.previous_error_rate;
+    }
+
+    /// Restores a saved state; its weights must fit the network and be finite.
+    /// Weights beyond `W_max` are scaled back onto the ball, as the update would.
+    pub fn restore(&mut self, state: &ControllerState) -> Result<(), StateError> {
+        let expected = self.network.neurons();
+        if state.weights.len() != expected {
+            return Err(StateError::Shape {
+                found: state.weights.len(),
+                expected,
+            });
+        }
+        if !state
+            .weights
+            .iter()
+            .all(|w| w.iter().all(|v| v.is_finite()))
+        {
+            return Err(StateError::NonFinite);
+        }
+        self.network.weights.copy_from_slice(&state.weights);
+        self.previous_error_rate = state.previous_error_rate;
+        self.clip_weights();
+        Ok(())
+    }
+
+    /// Forgets the previous step (next `e_ddot` is 0) and keeps the weights.
+    pub fn reset_history(&mut self) {
+        self.previous_error_rate = None;
+    }
+
+    /// The a priori bound of Remark 5: the largest `|tau0_i|` the AAN law can ever command,
+    /// `K_p,i + K_d,i + W_max max|sigma|_2` (N, N, N m), since `|Tanh| <= 1`,
+    /// `|W_{:,i}| <= |W|_F <= W_max` and `|f_hat_i| <= |W_{:,i}| |sigma|`. The bias input
+    /// `z_1 = 1` caps each activation at `exp(-(1 - mu_i)^2 / (2 p_i))`.
+    /// `None` for the PD-type law, whose command is not bounded.
+    pub fn command_bound(&self) -> Option<Wrench> {
+        match self.config.law {
+            ControlLaw::Pd => None,
+            ControlLaw::Aan => {
+                let nn = self.config.w_max * self.network.max_activation_norm();
+                Some(self.config.kp + self.config.kd + Wrench::repeat(nn))
+            }
+        }
+    }
+
+    /// One control period: computes the command into `out` (caller-owned), then adapts the
+    /// weights by eq. (12). `dt` is the control period (s).
+    ///
+    /// On error nothing is written and the state is unchanged: a NaN or infinite input
+    /// never becomes a command.
+    pub fn step(
+        &mut self,
+        dt: Real,
+        measured: &Measurement,
+        desired: &DesiredState,
+        out: &mut ControlOutput,
+    ) -> Result<(), ControlError> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(ControlError::BadPeriod(dt));
+        }
+        let finite = |v: &Vector3| v.iter().all(|x| x.is_finite());
+        if !finite(&measured.pose) || !finite(&measured.velocity) {
+            return Err(ControlError::NonFiniteInput("measured pose or velocity"));
+        }
+        if !finite(&desired.pose) || !finite(&desired.velocity) || !finite(&desired.acceleration) {
+            return Err(ControlError::NonFiniteInput(
+                "desired pose, velocity or acceleration",
+            ));
+        }
+        let c = &self.config;
+        let e = measured.pose - desired.pose;
+        let e_dot = measured.velocity - desired.velocity;
+        let e_ddot = match self.previous_error_rate {
+            Some(prev) => (e_dot - prev) / dt,
+            None => Vector3::zeros(),
+        };
+        let r = e_dot + e * c.eta;
+        if !finite(&e) || !finite(&e_dot) || !finite(&e_ddot) || !finite(&r) {
+            return Err(ControlError::Overflow);
+        }
+        let z: NetworkInput = [
+            1.0, e.x, e.y, e.z, e_dot.x, e_dot.y, e_dot.z, e_ddot.x, e_ddot.y, e_ddot.z,
+        ];
+        let weight_norm = self.network.weight_norm();
+        let f_hat = self.network.evaluate(&z);
+        let tau0 = match c.law {
+            ControlLaw::Aan => {
+                c.kp.component_mul(&dead_zone_vec(&e, c.gamma))
+                    + c.kd.component_mul(&dead_zone_vec(&r, c.gamma))
+                    + f_hat
+            }
+            ControlLaw::Pd => c.kp.component_mul(&e) + c.kd.component_mul(&r) + f_hat,
+        };
+        if !finite(&tau0) {
+            return Err(ControlError::Overflow);
+        }
+        let projected = self.adaptation_rate(&r);
+        if !self.update.iter().all(finite) {
+            return Err(ControlError::Overflow);
+        }
+        // commit: W_{k+1} = W_k + dt Proj(Y(W_k)), then the safety net |W|_F <= W_max.
+        for (w, y) in self.network.weights.iter_mut().zip(&self.update) {
+            *w += y * dt;
+        }
+        self.clip_weights();
+        self.previous_error_rate = Some(e_dot);
+        *out = ControlOutput {
+            tau0,
+            f_hat,
+            error: e,
+            error_rate: e_dot,
+            error_accel: e_ddot,
+            filtered_error: r,
+            weight_norm,
+            projected,
+        };
+        Ok(())
+    }
+
+    /// Writes `Proj(Y)` of eq. (12) into `self.update`, `Y = Gamma (sigma r^T - rho W)`,
+    /// with the smooth projection of spec section 4 (Lavretsky & Wise on the whole matrix):
+    /// `f = ((1+eps)|W|^2 - W_max^2) / (eps W_max^2)`; if `f > 0` and `<Y, grad f> > 0`,
+    /// `Proj(Y) = Y - <Y, W>/|W|^2 f W` (the `grad f = 2 (1+eps) W / (eps W_max^2)` factors
+    /// cancel). Returns whether the projection acted.
+    fn adaptation_rate(&mut self, r: &Twist) -> bool {
+        let c = &self.config;
+        let g = c.adaptation_gain;
+        let mut w_sq = 0.0;
+        let mut y_dot_w = 0.0;
+        for ((y, w), &s) in self
+            .update
+            .iter_mut()
+            .zip(&self.network.weights)
+            .zip(&self.network.sigma)
+        {
+            *y = (r * s - w * c.rho) * g;
+            w_sq += w.norm_squared();
+            y_dot_w += y.dot(w);
+        }
+        let wm2 = c.w_max * c.w_max;
+        let f = ((1.0 + c.epsilon) * w_sq - wm2) / (c.epsilon * wm2);
+        if f > 0.0 && y_dot_w > 0.0 {
+            let k = y_dot_w / w_sq * f;
+            for (y, w) in self.update.iter_mut().zip(&self.network.weights) {
+                *y -= w * k;
+            }
+            true
+        } else {
+            false
+        }
+    }
+
+    fn clip_weights(&mut self) {
+        let norm = self.network.weight_norm();
+        if norm > self.config.w_max {
+            let k = self.config.w_max / norm;
+            for w in &mut self.network.weights {
+                *w *= k;
+            }
+        }
+    }
+}

@@ -1,0 +1,227 @@
+//! The planar cable-driven parallel robot: geometry, inertia, friction and tension limits
+//! (paper section 2, eq. (1)).
+
+use crate::ModelError;
+use crate::math::{Jacobian, Matrix3, Pose, Real, Tensions, Twist, Vector2, Wrench, rotation};
+
+/// Smallest cable length (m) and anchor separation (m) the model accepts.
+pub const MIN_LENGTH: Real = 1e-9;
+
+/// One cable: where it leaves the frame and where it is tied to the body.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cable {
+    /// Anchor `A_i` on the fixed frame, base coordinates (m).
+    pub anchor: Vector2,
+    /// Attachment `b_i` on the body, body coordinates (m).
+    pub attachment: Vector2,
+}
+
+/// A planar CDPR with `N >= 4` cables moving one rigid body (the shank cuff) in x, y and phi.
+///
+/// The equations of motion are the paper's eq. (1):
+/// `M q_ddot + G + F_d q_dot + F_s(q_dot) + T_d = tau_s - J^T tau`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CableRobot<const N: usize> {
+    /// The cables, in the order of the tension vector.
+    pub cables: [Cable; N],
+    /// Body mass `m` (kg). Paper: 6 kg.
+    pub mass: Real,
+    /// Body moment of inertia `I` about its origin (kg m^2). Paper: 0.05 kg m^2.
+    pub inertia: Real,
+    /// Gravity acceleration `g`, acting along -y (m/s^2). Paper: 9.81 m/s^2.
+    pub gravity: Real,
+    /// Diagonal of the viscous friction matrix `F_d` (N s/m, N s/m, N m s/rad). Paper: 0.5 each.
+    pub viscous_friction: Wrench,
+    /// Coulomb friction magnitudes `F_s` (N, N, N m): `F_s(q_dot) = F_s sign(q_dot)`. Paper: 0.
+    pub coulomb_friction: Wrench,
+    /// Lowest admissible tension `tau_min` (N). Default 5 N keeps cables taut.
+    pub tension_min: Real,
+    /// Highest admissible tension `tau_max` (N). Default 400 N.
+    pub tension_max: Real,
+}
+
+impl CableRobot<4> {
+    /// The default robot of spec section 1: a 4-cable cross configuration, 1.7 m x 1.9 m frame.
+    pub fn paper() -> Self {
+        let cable = |ax, ay, bx, by| Cable {
+            anchor: Vector2::new(ax, ay),
+            attachment: Vector2::new(bx, by),
+        };
+        Self {
+            cables: [
+                cable(-0.90, 1.60, 0.12, 0.15),
+                cable(0.80, 1.60, -0.12, 0.15),
+                cable(-0.90, -0.30, 0.12, -0.12),
+                cable(0.80, -0.30, -0.12, -0.12),
+            ],
+            mass: 6.0,
+            inertia: 0.05,
+            gravity: 9.81,
+            viscous_friction: Wrench::new(0.5, 0.5, 0.5),
+            coulomb_friction: Wrench::zeros(),
+            tension_min: 5.0,
+            tension_max: 400.0,
+        }
+    }
+}
+
+/// Cable lengths, directions and the Jacobian at one pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Kinematics<const N: usize> {
+    /// The pose these were computed at.
+    pub pose: Pose,
+    /// Cable lengths `l_i = |B_i - A_i|` (m).
+    pub lengths: Tensions<N>,
+    /// The Jacobian, row `i = [s_ix, s_iy, (b_i' x s_i)_z] / l_i` (paper section 2).
+    pub jacobian: Jacobian<N>,
+}
+
+impl<const N: usize> CableRobot<N> {
+    /// Checks every physical parameter; the error names the first bad field.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        if N < 4 {
+            return Err(ModelError::TooFewCables(N));
+        }
+        let positive = |name: &'static str, v: Real| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(ModelError::Parameter {
+                    name,
+                    value: v,
+                    expected: "a finite number > 0",
+                })
+            }
+        };
+        let non_negative = |name: &'static str, v: Real| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(ModelError::Parameter {
+                    name,
+                    value: v,
+                    expected: "a finite number >= 0",
+                })
+            }
+        };
+        positive("mass", self.mass)?;
+        positive("inertia", self.inertia)?;
+        non_negative("gravity", self.gravity)?;
+        for k in 0..3 {
+            non_negative("viscous_friction", self.viscous_friction[k])?;
+            non_negative("coulomb_friction", self.coulomb_friction[k])?;
+        }
+        non_negative("tension_min", self.tension_min)?;
+        positive("tension_max", self.tension_max)?;
+        if self.tension_max <= self.tension_min {
+            return Err(ModelError::Parameter {
+                name: "tension_max",
+                value: self.tension_max,
+                expected: "greater than tension_min",
+            });
+        }
+        for (i, c) in self.cables.iter().enumerate() {
+            if !(c
+                .anchor
+                .iter()
+                .chain(c.attachment.iter())
+                .all(|v| v.is_finite()))
+            {
+                return Err(ModelError::NonFiniteGeometry { cable: i + 1 });
+            }
+            for (j, d) in self.cables.iter().enumerate().skip(i + 1) {
+                if (c.anchor - d.anchor).norm() < MIN_LENGTH {
+                    return Err(ModelError::CoincidentAnchors {
+                        first: i + 1,
+                        second: j + 1,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The inertia matrix `M = diag(m, m, I)` (paper eq. (1)).
+    #[inline]
+    pub fn mass_matrix(&self) -> Matrix3 {
+        Matrix3::from_diagonal(&Wrench::new(self.mass, self.mass, self.inertia))
+    }
+
+    /// The gravity term `G = [0, m g, 0]` (N) of eq. (1): the wrench gravity demands be
+    /// balanced; holding the body still needs the cables to apply `+G`.
+    #[inline]
+    pub fn gravity_wrench(&self) -> Wrench {
+        Wrench::new(0.0, self.mass * self.gravity, 0.0)
+    }
+
+    /// Friction `F_d q_dot + F_s sign(q_dot)` (N, N, N m) of eq. (1).
+    #[inline]
+    pub fn friction_wrench(&self, twist: &Twist) -> Wrench {
+        let sign = twist.map(|v| {
+            if v > 0.0 {
+                1.0
+            } else if v < 0.0 {
+                -1.0
+            } else {
+                0.0
+            }
+        });
+        self.viscous_friction.component_mul(twist) + self.coulomb_friction.component_mul(&sign)
+    }
+
+    /// Cable attachment points `B_i = q_p + R(phi) b_i` in the base frame (m).
+    pub fn attachment_points(&self, pose: &Pose) -> [Vector2; N] {
+        let rot = rotation(pose.z);
+        let origin = Vector2::new(pose.x, pose.y);
+        core::array::from_fn(|i| origin + rot * self.cables[i].attachment)
+    }
+
+    /// Lengths and Jacobian at `pose` (paper section 2): with `s_i = B_i - A_i`,
+    /// `l_i = |s_i|` and `J_i = [s_i^T, (b_i' x s_i)_z] / l_i`, `b_i' = R(phi) b_i`.
+    ///
+    /// Fails only when a cable has zero length (its direction is undefined).
+    /// Allocation-free; about 40 flops and one `sin_cos` per pose.
+    pub fn kinematics(&self, pose: &Pose) -> Result<Kinematics<N>, ModelError> {
+        let rot = rotation(pose.z);
+        let mut lengths = Tensions::<N>::zeros();
+        let mut jacobian = Jacobian::<N>::zeros();
+        for (i, cable) in self.cables.iter().enumerate() {
+            let lever = rot * cable.attachment;
+            let s = Vector2::new(
+                pose.x + lever.x - cable.anchor.x,
+                pose.y + lever.y - cable.anchor.y,
+            );
+            let l = s.norm();
+            if !(l >= MIN_LENGTH) {
+                return Err(ModelError::ZeroLengthCable {
+                    cable: i + 1,
+                    pose: [pose.x, pose.y, pose.z],
+                });
+            }
+            lengths[i] = l;
+            let inv = 1.0 / l;
+            jacobian[(i, 0)] = s.x * inv;
+            jacobian[(i, 1)] = s.y * inv;
+            jacobian[(i, 2)] = crate::math::cross_z(&lever, &s) * inv;
+        }
+        Ok(Kinematics {
+            pose: *pose,
+            lengths,
+            jacobian,
+        })
+    }
+
+    /// Cable lengths only (m).
+    pub fn cable_lengths(&self, pose: &Pose) -> Tensions<N> {
+        let b = self.attachment_points(pose);
+        Tensions::<N>::from_fn(|i, _| (b[i] - self.cables[i].anchor).norm())
+    }
+}
+
+impl<const N: usize> Kinematics<N> {
+    /// The wrench `-J^T tau` that tensions `tau` apply to the body (N, N, N m).
+    #[inline]
+    pub fn cable_wrench(&self, tensions: &Tensions<N>) -> Wrench {
+        -(self.jacobian.transpose() * tensions)
+    }
+}

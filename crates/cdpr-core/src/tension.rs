@@ -1,0 +1,446 @@
+//! Tension distribution: from a commanded wrench to positive cable tensions (paper eq. (9)).
+//!
+//! The controller commands `tau0`, the wrench with `J^T tau = tau0`; the cables then apply
+//! `-J^T tau = -tau0` to the body. Every solution here is
+//! `tau = (J^T)^+ tau0 + alpha n` (eq. (9)) for 4 cables, with `n` the unit null vector of
+//! `J^T`; the methods differ in how they pick `alpha`.
+//!
+//! | method | alpha | bounds |
+//! |---|---|---|
+//! | [`TensionMethod::Paper`] | lowest tension exactly `tau_min` (spec section 3), then clamp | clamps, reports saturation |
+//! | [`TensionMethod::Bounded`] | least 2-norm inside the interval the bounds allow | exact, or a typed error |
+//!
+//! For more than 4 cables, [`TensionMethod::Bounded`] solves the least-norm quadratic
+//! programme `min |tau|^2` s.t. `J^T tau = tau0`, `tau_min <= tau <= tau_max` exactly
+//! by a semismooth Newton method on its dual ([`least_norm_tensions`]).
+
+use crate::math::{Matrix3, Real, StructureMatrix, Tensions, Wrench};
+use crate::robot::Kinematics;
+use thiserror::Error;
+
+/// How tensions are chosen among all that realise a wrench.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum TensionMethod {
+    /// Eq. (9) with the minimum-tension alpha rule of spec section 3, then clamping to the
+    /// limits (a clamp at `tau_max` is reported as saturation). 4 cables only.
+    Paper,
+    /// Honours `tau_min <= tau <= tau_max` exactly with the least 2-norm, or fails with
+    /// the bound that cannot be met.
+    Bounded,
+}
+
+impl TensionMethod {
+    /// Lower-case name as used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Bounded => "bounded",
+        }
+    }
+}
+
+/// Which tension limit a constraint concerns.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Bound {
+    /// `tau_i >= tau_min`.
+    Min,
+    /// `tau_i <= tau_max`.
+    Max,
+}
+
+impl core::fmt::Display for Bound {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            Bound::Min => "at least tau_min",
+            Bound::Max => "at most tau_max",
+        })
+    }
+}
+
+/// Why no admissible tensions were found.
+#[derive(Clone, Copy, Debug, Error, PartialEq)]
+pub enum TensionError {
+    /// `J^T` lost rank: the cables cannot apply an arbitrary wrench here.
+    #[error("the Jacobian is singular at pose ({:.6}, {:.6}, {:.6}): the cables cannot apply every wrench there", .pose[0], .pose[1], .pose[2])]
+    Singular {
+        /// The pose (m, m, rad).
+        pose: [Real; 3],
+    },
+    /// Some entry of the null vector is not strictly positive (paper method needs it).
+    #[error("pose ({:.6}, {:.6}, {:.6}) is outside the wrench-closure workspace (null-vector entry of cable {cable} is {value:.3e})", .pose[0], .pose[1], .pose[2])]
+    NotWrenchClosure {
+        /// The pose (m, m, rad).
+        pose: [Real; 3],
+        /// The first cable (1-based) whose null-vector entry is not positive.
+        cable: usize,
+        /// That entry.
+        value: Real,
+    },
+    /// Two bound constraints of the 4-cable interval for alpha conflict.
+    #[error(
+        "no tensions within [{min}, {max}] N realise this wrench: cable {first} {first_bound} and cable {second} {second_bound} cannot both hold"
+    )]
+    BoundsConflict {
+        /// Cable (1-based) of the constraint that sets the interval's lower end.
+        first: usize,
+        /// Its bound.
+        first_bound: Bound,
+        /// Cable (1-based) of the constraint that sets the interval's upper end.
+        second: usize,
+        /// Its bound.
+        second_bound: Bound,
+        /// `tau_min` (N).
+        min: Real,
+        /// `tau_max` (N).
+        max: Real,
+    },
+    /// A cable's tension is fixed by the wrench (its null-vector entry is zero) and is out of bounds.
+    #[error(
+        "no tensions within [{min}, {max}] N realise this wrench: cable {cable} would need {value:.3} N"
+    )]
+    FixedTensionOutOfBounds {
+        /// Cable (1-based).
+        cable: usize,
+        /// The tension it would need (N).
+        value: Real,
+        /// `tau_min` (N).
+        min: Real,
+        /// `tau_max` (N).
+        max: Real,
+    },
+    /// The bounded quadratic programme (more than 4 cables) has no solution.
+    #[error("no tensions within [{min}, {max}] N realise this wrench")]
+    Infeasible {
+        /// `tau_min` (N).
+        min: Real,
+        /// `tau_max` (N).
+        max: Real,
+    },
+    /// The paper method is defined for exactly 4 cables.
+    #[error(
+        "the paper's method (eq. 9 with one null vector) needs exactly 4 cables, this robot has {0}; use the bounded method"
+    )]
+    PaperNeedsFourCables(usize),
+    /// A NaN or infinite wrench was requested.
+    #[error("the requested wrench is not finite")]
+    NonFiniteWrench,
+}
+
+/// Tensions chosen for one wrench.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TensionSolution<const N: usize> {
+    /// The tensions (N), inside `[tau_min, tau_max]`.
+    pub tensions: Tensions<N>,
+    /// The internal-force coefficient `alpha` of eq. (9) (N); NaN for the QP (N > 4).
+    pub alpha: Real,
+    /// Whether some tension had to be clamped at `tau_max` (paper method only), so the
+    /// applied wrench differs from the requested one.
+    pub saturated: bool,
+}
+
+/// Closed-form inverse of a symmetric positive semi-definite 3x3 matrix with a relative
+/// singularity tolerance.
+fn inverse_gram(g: &Matrix3) -> Option<Matrix3> {
+    let c00 = g[(1, 1)] * g[(2, 2)] - g[(1, 2)] * g[(2, 1)];
+    let c01 = g[(1, 2)] * g[(2, 0)] - g[(1, 0)] * g[(2, 2)];
+    let c02 = g[(1, 0)] * g[(2, 1)] - g[(1, 1)] * g[(2, 0)];
+    let det = g[(0, 0)] * c00 + g[(0, 1)] * c01 + g[(0, 2)] * c02;
+    let scale = g[(0, 0)] * g[(1, 1)] * g[(2, 2)];
+    if !(det.abs() > 1e-12 * scale.abs()) || !det.is_finite() {
+        return None;
+    }
+    let inv_det = 1.0 / det;
+    let c10 = g[(0, 2)] * g[(2, 1)] - g[(0, 1)] * g[(2, 2)];
+    let c11 = g[(0, 0)] * g[(2, 2)] - g[(0, 2)] * g[(2, 0)];
+    let c12 = g[(0, 1)] * g[(2, 0)] - g[(0, 0)] * g[(2, 1)];
+    let c20 = g[(0, 1)] * g[(1, 2)] - g[(0, 2)] * g[(1, 1)];
+    let c21 = g[(0, 2)] * g[(1, 0)] - g[(0, 0)] * g[(1, 2)];
+    let c22 = g[(0, 0)] * g[(1, 1)] - g[(0, 1)] * g[(1, 0)];
+    Some(Matrix3::new(c00, c10, c20, c01, c11, c21, c02, c12, c22) * inv_det)
+}
+
+/// The minimum-norm particular solution `p = (J^T)^+ tau0 = J (J^T J)^{-1} tau0` (eq. (9)),
+/// with the pseudo-inverse formed from the 3x3 Gram matrix in closed form.
+pub fn particular_solution<const N: usize>(
+    kin: &Kinematics<N>,
+    tau0: &Wrench,
+) -> Result<Tensions<N>, TensionError> {
+    let j = &kin.jacobian;
+    let gram = j.transpose() * j;
+    let inv = inverse_gram(&gram).ok_or(TensionError::Singular {
+        pose: pose_array(kin),
+    })?;
+    Ok(j * (inv * tau0))
+}
+
+fn pose_array<const N: usize>(kin: &Kinematics<N>) -> [Real; 3] {
+    [kin.pose.x, kin.pose.y, kin.pose.z]
+}
+
+fn det3(c0: [Real; 3], c1: [Real; 3], c2: [Real; 3]) -> Real {
+    c0[0] * (c1[1] * c2[2] - c1[2] * c2[1]) - c1[0] * (c0[1] * c2[2] - c0[2] * c2[1])
+        + c2[0] * (c0[1] * c1[2] - c0[2] * c1[1])
+}
+
+/// The unit null vector `n` of `J^T` with entries summing to a positive number
+/// (4 cables; `None` for other counts or a rank-deficient `J`).
+///
+/// Computed as the generalised cross product of the three rows of `J^T`:
+/// `n_i = (-1)^i det(J^T without column i)`, then normalised. Allocation-free.
+pub fn null_vector<const N: usize>(kin: &Kinematics<N>) -> Option<Tensions<N>> {
+    if N != 4 {
+        return None;
+    }
+    let j = &kin.jacobian;
+    let row = |i: usize| [j[(i, 0)], j[(i, 1)], j[(i, 2)]];
+    let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+    let mut n = Tensions::<N>::zeros();
+    n[0] = det3(r1, r2, r3);
+    n[1] = -det3(r0, r2, r3);
+    n[2] = det3(r0, r1, r3);
+    n[3] = -det3(r0, r1, r2);
+    let norm = n.norm();
+    if !(norm > 1e-12) || !norm.is_finite() {
+        return None;
+    }
+    n /= norm;
+    if n.sum() < 0.0 {
+        n = -n;
+    }
+    Some(n)
+}
+
+/// Whether the pose of `kin` is wrench-closure: the cables can balance any wrench with
+/// positive tensions. 4 cables: every null-vector entry is strictly positive (spec
+/// section 3). More cables: `J^T` has rank 3 and its columns positively span the plane's
+/// wrench space, i.e. some `tau >= 1` has `J^T tau = 0` (tested with [`least_norm_tensions`]).
+pub fn is_wrench_closure<const N: usize>(kin: &Kinematics<N>) -> bool {
+    wrench_closure_margin(kin).is_some_and(|m| m > 0.0)
+}
+
+/// How far inside the wrench-closure workspace a pose is (4 cables): the smallest entry of
+/// the unit null vector divided by the largest, in (0, 1] inside, <= 0 outside. For more
+/// cables, 1 inside and 0 outside. `None` where `J` loses rank.
+pub fn wrench_closure_margin<const N: usize>(kin: &Kinematics<N>) -> Option<Real> {
+    if N == 4 {
+        let n = null_vector(kin)?;
+        Some(n.min() / n.max())
+    } else {
+        let a: StructureMatrix<N> = kin.jacobian.transpose();
+        let lo = Tensions::<N>::repeat(1.0);
+        let hi = Tensions::<N>::repeat(Real::INFINITY);
+        match least_norm_tensions(&a, &Wrench::zeros(), &lo, &hi) {
+            Ok(_) => Some(1.0),
+            Err(TensionError::Singular { .. }) => None,
+            Err(_) => Some(0.0),
+        }
+    }
+}
+
+/// Distributes the command `tau0` (the wrench with `J^T tau = tau0`, N, N, N m) over the
+/// cables, within `[tau_min, tau_max]` (N).
+///
+/// Allocation-free for every `N`; about 120 flops for 4 cables.
+pub fn distribute<const N: usize>(
+    kin: &Kinematics<N>,
+    tau0: &Wrench,
+    tension_min: Real,
+    tension_max: Real,
+    method: TensionMethod,
+) -> Result<TensionSolution<N>, TensionError> {
+    if !tau0.iter().all(|v| v.is_finite()) {
+        return Err(TensionError::NonFiniteWrench);
+    }
+    match (method, N) {
+        (TensionMethod::Paper, 4) => paper(kin, tau0, tension_min, tension_max),
+        (TensionMethod::Paper, _) => Err(TensionError::PaperNeedsFourCables(N)),
+        (TensionMethod::Bounded, 4) => bounded4(kin, tau0, tension_min, tension_max),
+        (TensionMethod::Bounded, _) => {
+            let lo = Tensions::<N>::repeat(tension_min);
+            let hi = Tensions::<N>::repeat(tension_max);
+            let tensions = least_norm_tensions(&kin.jacobian.transpose(), tau0, &lo, &hi)?;
+            Ok(TensionSolution {
+                tensions,
+                alpha: Real::NAN,
+                saturated: false,
+            })
+        }
+    }
+}
+
+fn paper<const N: usize>(
+    kin: &Kinematics<N>,
+    tau0: &Wrench,
+    tension_min: Real,
+    tension_max: Real,
+) -> Result<TensionSolution<N>, TensionError> {
+    let p = particular_solution(kin, tau0)?;
+    let n = null_vector(kin).ok_or(TensionError::Singular {
+        pose: pose_array(kin),
+    })?;
+    let mut alpha = Real::NEG_INFINITY;
+    for i in 0..N {
+        if !(n[i] > 0.0) {
+            return Err(TensionError::NotWrenchClosure {
+                pose: pose_array(kin),
+                cable: i + 1,
+                value: n[i],
+            });
+        }
+        alpha = alpha.max((tension_min - p[i]) / n[i]);
+    }
+    let mut tensions = p + n * alpha;
+    let mut saturated = false;
+    for t in tensions.iter_mut() {
+        if *t > tension_max {
+            *t = tension_max;
+            saturated = true;
+        } else if *t < tension_min {
+            *t = tension_min;
+        }
+    }
+    Ok(TensionSolution {
+        tensions,
+        alpha,
+        saturated,
+    })
+}
+
+fn bounded4<const N: usize>(
+    kin: &Kinematics<N>,
+    tau0: &Wrench,
+    tension_min: Real,
+    tension_max: Real,
+) -> Result<TensionSolution<N>, TensionError> {
+    let p = particular_solution(kin, tau0)?;
+    let n = null_vector(kin).ok_or(TensionError::Singular {
+        pose: pose_array(kin),
+    })?;
+    // Interval [lo, hi] of alpha with tau_min <= p_i + alpha n_i <= tau_max for every i.
+    let (mut lo, mut lo_by) = (Real::NEG_INFINITY, (0, Bound::Min));
+    let (mut hi, mut hi_by) = (Real::INFINITY, (0, Bound::Max));
+    let tiny = 1e-12;
+    for i in 0..N {
+        let (ni, pi) = (n[i], p[i]);
+        if ni.abs() <= tiny {
+            let slack = 1e-9 * (1.0 + tension_max);
+            if pi < tension_min - slack || pi > tension_max + slack {
+                return Err(TensionError::FixedTensionOutOfBounds {
+                    cable: i + 1,
+                    value: pi,
+                    min: tension_min,
+                    max: tension_max,
+                });
+            }
+            continue;
+        }
+        let at_min = (tension_min - pi) / ni;
+        let at_max = (tension_max - pi) / ni;
+        let ((low, low_bound), (high, high_bound)) = if ni > 0.0 {
+            ((at_min, Bound::Min), (at_max, Bound::Max))
+        } else {
+            ((at_max, Bound::Max), (at_min, Bound::Min))
+        };
+        if low > lo {
+            lo = low;
+            lo_by = (i + 1, low_bound);
+        }
+        if high < hi {
+            hi = high;
+            hi_by = (i + 1, high_bound);
+        }
+    }
+    if lo > hi {
+        return Err(TensionError::BoundsConflict {
+            first: lo_by.0,
+            first_bound: lo_by.1,
+            second: hi_by.0,
+            second_bound: hi_by.1,
+            min: tension_min,
+            max: tension_max,
+        });
+    }
+    // p is orthogonal to null(J^T), so |p + alpha n| is least at alpha = -p.n (~0).
+    let alpha = (-p.dot(&n)).clamp(lo, hi);
+    let mut tensions = p + n * alpha;
+    for t in tensions.iter_mut() {
+        *t = t.clamp(tension_min, tension_max);
+    }
+    Ok(TensionSolution {
+        tensions,
+        alpha,
+        saturated: false,
+    })
+}
+
+/// Exact solution of the least-norm tension programme
+/// `min 1/2 |tau|^2  s.t.  A tau = b,  lo <= tau <= hi` (A = `J^T`, 3 x N), for any `N`.
+///
+/// Its dual is maximised by a semismooth Newton method with Levenberg-Marquardt damping:
+/// `tau(lambda) = clamp(A^T lambda, lo, hi)`, Newton matrix `A D A^T` with `D` the free
+/// cables. The active set is exact once found, so the residual is at round-off. An
+/// unbounded dual (diverging multipliers) means the programme is infeasible.
+/// Allocation-free: all matrices are fixed-size.
+pub fn least_norm_tensions<const N: usize>(
+    a: &StructureMatrix<N>,
+    b: &Wrench,
+    lo: &Tensions<N>,
+    hi: &Tensions<N>,
+) -> Result<Tensions<N>, TensionError> {
+    let min = lo.min();
+    let max = hi.max();
+    let gram = a * a.transpose();
+    let singular = || TensionError::Singular {
+        pose: [Real::NAN; 3],
+    };
+    let inv = inverse_gram(&gram).ok_or_else(singular)?;
+    let mut lambda = inv * b;
+    let scale = gram.trace();
+    let tol = 1e-11 * (1.0 + b.norm());
+    let eval = |lambda: &Wrench| {
+        let v = a.transpose() * lambda;
+        let tau = v.zip_zip_map(lo, hi, |v, l, h| v.max(l).min(h));
+        // dual value g = 1/2 |tau|^2 - v.tau + lambda.b
+        let g = 0.5 * tau.norm_squared() - v.dot(&tau) + lambda.dot(b);
+        (v, tau, g)
+    };
+    let (mut v, mut tau, mut g) = eval(&lambda);
+    // Levenberg-Marquardt damping mu: large mu is a safe gradient step on the concave dual,
+    // small mu the exact Newton step once the free set has rank 3.
+    let mut mu = 1e-9 * scale;
+    for _ in 0..500 {
+        let residual = b - a * tau;
+        if residual.norm() <= tol {
+            return Ok(tau);
+        }
+        let mut h = Matrix3::zeros();
+        for i in 0..N {
+            if v[i] > lo[i] && v[i] < hi[i] {
+                let col = a.column(i);
+                h += col * col.transpose();
+            }
+        }
+        let mut accepted = false;
+        for _ in 0..40 {
+            let step = match inverse_gram(&(h + Matrix3::identity() * mu)) {
+                Some(hinv) => hinv * residual,
+                None => residual / mu,
+            };
+            let trial = lambda + step;
+            let (tv, ttau, tg) = eval(&trial);
+            if tg > g + 1e-4 * residual.dot(&step) || (b - a * ttau).norm() < 0.5 * residual.norm()
+            {
+                lambda = trial;
+                (v, tau, g) = (tv, ttau, tg);
+                mu = (mu * 0.1).max(1e-12 * scale);
+                accepted = true;
+                break;
+            }
+            mu *= 10.0;
+        }
+        if !accepted || !(lambda.norm() < 1e12 * (1.0 + max.abs().min(1e6))) || !g.is_finite() {
+            break;
+        }
+    }
+    Err(TensionError::Infeasible { min, max })
+}

@@ -1,0 +1,248 @@
+//! Kinematics and tension distribution: spec section 1 reference values, finite-difference
+//! Jacobians, null-space identities, exactness and bounds of both methods.
+
+use cdpr_core::prelude::*;
+use cdpr_core::robot::Cable;
+use cdpr_core::tension::{
+    TensionError, least_norm_tensions, particular_solution, wrench_closure_margin,
+};
+use proptest::prelude::*;
+
+const Q0: [f64; 3] = [0.230969, 0.369652, 0.314404];
+
+fn close(a: f64, b: f64, tol: f64) -> bool {
+    (a - b).abs() <= tol
+}
+
+/// Spec section 1 gives lengths, the first Jacobian row and the null vector at q_d(0);
+/// any faithful implementation must reproduce them to the printed digits.
+#[test]
+fn spec_reference_values_at_initial_pose() {
+    let robot = CableRobot::paper();
+    let kin = robot.kinematics(&Pose::from(Q0)).unwrap();
+    let l = [1.593933, 1.340680, 1.412535, 0.828329];
+    for i in 0..4 {
+        assert!(
+            close(kin.lengths[i], l[i], 1e-6),
+            "l_{} = {}",
+            i + 1,
+            kin.lengths[i]
+        );
+    }
+    let j1 = [0.752039, -0.659119, -0.179827];
+    for k in 0..3 {
+        assert!(
+            close(kin.jacobian[(0, k)], j1[k], 1e-6),
+            "J[1,{k}] = {}",
+            kin.jacobian[(0, k)]
+        );
+    }
+    let n = null_vector(&kin).unwrap();
+    let n_ref = [0.330507, 0.469687, 0.537939, 0.617074];
+    for i in 0..4 {
+        assert!(close(n[i], n_ref[i], 1e-6), "n_{} = {}", i + 1, n[i]);
+    }
+    assert!(is_wrench_closure(&kin));
+}
+
+/// A pose strategy covering the frame's interior region the gait uses, and beyond.
+fn pose() -> impl Strategy<Value = Pose> {
+    (-0.6..0.5f64, -0.1..1.3f64, -1.2..1.2f64).prop_map(|(x, y, p)| Pose::new(x, y, p))
+}
+
+/// Robots with 4 to 6 cables of random anchors on a 2 m frame.
+fn cable() -> impl Strategy<Value = Cable> {
+    (-1.0..1.0f64, -0.5..2.0f64, -0.15..0.15f64, -0.15..0.15f64).prop_map(|(ax, ay, bx, by)| {
+        Cable {
+            anchor: Vector2::new(ax, ay),
+            attachment: Vector2::new(bx, by),
+        }
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// l_dot = J q_dot: each Jacobian row is the gradient of a cable length. A central
+    /// difference with h = 1e-6 is accurate to ~1e-9.
+    #[test]
+    fn jacobian_matches_finite_difference(q in pose(), cables in prop::array::uniform4(cable())) {
+        let mut robot = CableRobot::paper();
+        robot.cables = cables;
+        let Ok(kin) = robot.kinematics(&q) else { return Ok(()) };
+        prop_assume!(kin.lengths.min() > 0.05);
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut dq = Pose::zeros();
+            dq[k] = h;
+            let fd = (robot.cable_lengths(&(q + dq)) - robot.cable_lengths(&(q - dq))) / (2.0 * h);
+            for i in 0..4 {
+                prop_assert!((fd[i] - kin.jacobian[(i, k)]).abs() < 1e-7, "dl{}/dq{} fd {} J {}", i, k, fd[i], kin.jacobian[(i, k)]);
+            }
+        }
+    }
+
+    /// The null vector spans the kernel of J^T: J^T n = 0, |n| = 1, sum n > 0.
+    #[test]
+    fn null_vector_is_in_kernel(q in pose()) {
+        let kin = CableRobot::paper().kinematics(&q).unwrap();
+        let n = null_vector(&kin).unwrap();
+        prop_assert!((kin.jacobian.transpose() * n).norm() < 1e-12);
+        prop_assert!((n.norm() - 1.0).abs() < 1e-12);
+        prop_assert!(n.sum() > 0.0);
+    }
+
+    /// Both methods realise the wrench exactly (-J^T tau = w) when it is feasible, and the
+    /// bounded method never leaves [tau_min, tau_max].
+    #[test]
+    fn both_methods_are_exact_and_bounded_stays_in_bounds(
+        q in pose(), fx in -60.0..60.0f64, fy in -20.0..120.0f64, mz in -3.0..3.0f64
+    ) {
+        let robot = CableRobot::paper();
+        let kin = robot.kinematics(&q).unwrap();
+        prop_assume!(is_wrench_closure(&kin));
+        let w = Wrench::new(fx, fy, mz);
+        let (lo, hi) = (robot.tension_min, robot.tension_max);
+        if let Ok(sol) = distribute(&kin, &(-w), lo, hi, TensionMethod::Bounded) {
+            prop_assert!(sol.tensions.iter().all(|&t| t >= lo && t <= hi), "{:?}", sol.tensions);
+            prop_assert!((kin.cable_wrench(&sol.tensions) - w).norm() < 1e-9);
+            let paper = distribute(&kin, &(-w), lo, hi, TensionMethod::Paper).unwrap();
+            if !paper.saturated {
+                prop_assert!((kin.cable_wrench(&paper.tensions) - w).norm() < 1e-9);
+                prop_assert!((paper.tensions.min() - lo).abs() < 1e-9);
+            }
+        }
+    }
+
+    /// The closed-form 4-cable bounded method equals the general QP solver (Clarabel's
+    /// "update then solve equals solve from scratch" idea: two routes, one answer).
+    #[test]
+    fn closed_form_equals_qp(q in pose(), fx in -60.0..60.0f64, fy in -20.0..120.0f64, mz in -3.0..3.0f64) {
+        let robot = CableRobot::paper();
+        let kin = robot.kinematics(&q).unwrap();
+        let tau0 = -Wrench::new(fx, fy, mz);
+        let closed = distribute(&kin, &tau0, 5.0, 400.0, TensionMethod::Bounded);
+        let qp = least_norm_tensions(&kin.jacobian.transpose(), &tau0, &Tensions::<4>::repeat(5.0), &Tensions::<4>::repeat(400.0));
+        match (closed, qp) {
+            (Ok(a), Ok(b)) => prop_assert!((a.tensions - b).norm() < 1e-6 * (1.0 + b.norm()), "{} vs {}", a.tensions, b),
+            (Err(_), Err(_)) => {}
+            (a, b) => prop_assert!(false, "closed form {:?} but QP {:?}", a, b),
+        }
+    }
+
+    /// For 6 cables the QP result is exact and bounded whenever it succeeds.
+    #[test]
+    fn six_cable_qp_is_exact(cables in prop::array::uniform6(cable()), q in pose(), fy in 0.0..80.0f64) {
+        let mut base = CableRobot::paper();
+        base.cables[0] = cables[0];
+        let robot = CableRobot::<6> { cables, mass: base.mass, inertia: base.inertia, gravity: base.gravity,
+            viscous_friction: base.viscous_friction, coulomb_friction: base.coulomb_friction,
+            tension_min: 5.0, tension_max: 400.0 };
+        let Ok(kin) = robot.kinematics(&q) else { return Ok(()) };
+        let w = Wrench::new(0.0, fy, 0.0);
+        if let Ok(sol) = distribute(&kin, &(-w), 5.0, 400.0, TensionMethod::Bounded) {
+            prop_assert!(sol.tensions.iter().all(|&t| (5.0..=400.0).contains(&t)));
+            prop_assert!((kin.cable_wrench(&sol.tensions) - w).norm() < 1e-8);
+        }
+    }
+}
+
+#[test]
+fn holding_the_body_needs_gravity_and_reports_residual() {
+    let robot = CableRobot::paper();
+    let kin = robot.kinematics(&Pose::from(Q0)).unwrap();
+    let w = Wrench::new(0.0, 58.86, 0.0);
+    let sol = distribute(&kin, &(-w), 5.0, 400.0, TensionMethod::Bounded).unwrap();
+    assert!((kin.cable_wrench(&sol.tensions) - w).norm() < 1e-9);
+    let p = particular_solution(&kin, &(-w)).unwrap();
+    assert!(
+        (sol.tensions - p).norm() > 0.0,
+        "bounded lifts the particular solution into the bounds"
+    );
+}
+
+#[test]
+fn unreachable_wrench_is_a_typed_error_naming_bounds() {
+    let robot = CableRobot::paper();
+    let kin = robot.kinematics(&Pose::from(Q0)).unwrap();
+    let err = distribute(
+        &kin,
+        &Wrench::new(0.0, -5000.0, 0.0),
+        5.0,
+        400.0,
+        TensionMethod::Bounded,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, TensionError::BoundsConflict { .. }),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("cable"), "{err}");
+    // the paper method saturates instead, and says so
+    let sat = distribute(
+        &kin,
+        &Wrench::new(0.0, -5000.0, 0.0),
+        5.0,
+        400.0,
+        TensionMethod::Paper,
+    )
+    .unwrap();
+    assert!(sat.saturated);
+    assert!(sat.tensions.max() <= 400.0);
+}
+
+#[test]
+fn outside_workspace_is_detected() {
+    let robot = CableRobot::paper();
+    // far above the top anchors: the top cables cannot pull up
+    let kin = robot.kinematics(&Pose::new(0.0, 3.0, 0.0)).unwrap();
+    assert!(!is_wrench_closure(&kin));
+    let err = distribute(&kin, &Wrench::zeros(), 5.0, 400.0, TensionMethod::Paper).unwrap_err();
+    assert!(
+        matches!(err, TensionError::NotWrenchClosure { .. }),
+        "{err:?}"
+    );
+    assert!(wrench_closure_margin(&kin).unwrap() <= 0.0);
+}
+
+#[test]
+fn model_validation_names_the_problem() {
+    let mut r = CableRobot::paper();
+    r.mass = -1.0;
+    assert!(r.validate().unwrap_err().to_string().contains("mass"));
+    let mut r = CableRobot::paper();
+    r.cables[1].anchor = r.cables[0].anchor;
+    assert!(r.validate().unwrap_err().to_string().contains("coincide"));
+    let r = CableRobot::paper();
+    let pose_on_anchor = Pose::new(-0.90 - 0.12, 1.60 - 0.15, 0.0);
+    assert!(
+        r.kinematics(&pose_on_anchor)
+            .unwrap_err()
+            .to_string()
+            .contains("zero length")
+    );
+}
+
+/// The 4-cable distribution runs inside the 1 kHz loop: it must not touch the heap.
+#[test]
+fn tension_distribution_allocates_nothing() {
+    let robot = CableRobot::paper();
+    let kin = robot.kinematics(&Pose::from(Q0)).unwrap();
+    let (n, _) = crate::alloc_counter::count(|| {
+        let mut acc = 0.0;
+        for k in 0..1000 {
+            let w = Wrench::new(0.01 * k as f64, 58.86, 0.0);
+            for method in [TensionMethod::Paper, TensionMethod::Bounded] {
+                let kin = robot
+                    .kinematics(&(kin.pose + Pose::new(1e-5 * k as f64, 0.0, 0.0)))
+                    .unwrap();
+                acc += distribute(&kin, &(-w), 5.0, 400.0, method)
+                    .unwrap()
+                    .tensions
+                    .sum();
+            }
+        }
+        acc
+    });
+    assert_eq!(n, 0, "tension distribution allocated {n} times");
+}
