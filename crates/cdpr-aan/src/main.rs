@@ -1,1 +1,72 @@
-fn main() {}
+//! `cdpr-aan`: the command-line tool of the cdpr-aan toolkit.
+//!
+//! Kinematics and tensions of a planar cable robot, simulation of the assist-as-needed
+//! controller, reproduction of Jabbari Asl & Yoon's simulations, and design tools.
+//! SI units everywhere: m, rad, kg, N, N m, s.
+
+mod commands;
+mod figures;
+mod output;
+mod plot;
+mod report;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Cable-driven parallel robots for rehabilitation: model, bounded assist-as-needed
+/// controller, simulator and design tools. SI units everywhere (m, rad, kg, N, N m, s).
+#[derive(Parser)]
+#[command(name = "cdpr-aan", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the built-in robot (or --robot FILE) as a commented TOML file to copy and edit.
+    Robot(commands::model::RobotArgs),
+    /// Cable lengths (m), Jacobian, null vector of J^T and wrench closure at one pose.
+    Kinematics(commands::model::KinematicsArgs),
+    /// Cable tensions (N) that apply a wrench to the body at one pose: solves -J^T tau = w.
+    Tensions(commands::model::TensionsArgs),
+    /// List the built-in scenarios or print one as TOML.
+    Scenario {
+        #[command(subcommand)]
+        action: commands::sim::ScenarioAction,
+    },
+    /// Simulate one or more scenarios (built-in names or TOML files); several run in parallel.
+    Simulate(commands::sim::SimulateArgs),
+    /// Reproduce the paper: sim1, then sim2 and sim3 from sim1's weights, figures and report.
+    Reproduce(commands::sim::ReproduceArgs),
+    /// Wrench-closure and controller-feasible workspace maps, with the gait path on them.
+    Workspace(commands::design::WorkspaceArgs),
+    /// Sweep scenario keys over a grid (in parallel) and plot last-cycle metrics.
+    Sweep(commands::design::SweepArgs),
+    /// Run a catalogue of single faults and Monte Carlo trials; report what the supervisor catches.
+    Robustness(commands::safety::RobustnessArgs),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Robot(a) => commands::model::robot(a),
+        Command::Kinematics(a) => commands::model::kinematics(a),
+        Command::Tensions(a) => commands::model::tensions(a),
+        Command::Scenario { action } => commands::sim::scenario(action),
+        Command::Simulate(a) => commands::sim::simulate(a),
+        Command::Reproduce(a) => commands::sim::reproduce(a),
+        Command::Workspace(a) => commands::design::workspace(a),
+        Command::Sweep(a) => commands::design::sweep(a),
+        Command::Robustness(a) => commands::safety::robustness(a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// Default output folder for a name: `results/<name>`.
+fn default_out(name: &str) -> PathBuf {
+    PathBuf::from("results").join(name)
+}

@@ -30,6 +30,7 @@
 pub mod controller;
 pub mod math;
 pub mod robot;
+pub mod supervisor;
 pub mod tension;
 
 use thiserror::Error;
@@ -83,6 +84,9 @@ pub mod prelude {
     };
     pub use crate::math::*;
     pub use crate::robot::{Cable, CableRobot, Kinematics};
+    pub use crate::supervisor::{
+        FaultReason, Supervisor, SupervisorConfig, SupervisorInput, SupervisorState,
+    };
     pub use crate::tension::{
         TensionMethod, TensionSolution, distribute, is_wrench_closure, null_vector,
     };

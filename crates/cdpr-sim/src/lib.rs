@@ -1,1 +1,93 @@
-//! sim
+//! # cdpr-sim
+//!
+//! The simulator around the [`cdpr_core`] controller: it plays the robot (eq. (1) by RK4)
+//! and the patient (subject models), feeds the very controller, tension distribution and
+//! supervisor a real robot would run, and measures what happens.
+//!
+//! - [`trajectory`]: the built-in gait (spec section 2) and CSV cycles by periodic spline;
+//! - [`subject`]: passive, resisting and able subjects (spec section 5);
+//! - [`plant`]: RK4 with zero-order hold and the Jacobian per stage (spec section 6);
+//! - [`scenario`]: TOML scenarios, the built-in `sim1`, `sim2`, `sim3` (spec section 7);
+//! - [`simulation`]: the control loop and [`run`](crate::run::run) with per-cycle metrics;
+//! - [`faults`] and [`supervision`]: fault injection and the supervisor's settings;
+//! - [`batch`], [`sweep`], [`workspace`], [`robustness`]: many runs on every core.
+
+pub mod batch;
+pub mod faults;
+pub mod metrics;
+pub mod plant;
+pub mod rng;
+pub mod robot_file;
+pub mod robustness;
+
+pub mod run;
+pub mod scenario;
+pub mod simulation;
+pub mod subject;
+pub mod supervision;
+pub mod sweep;
+
+pub mod trajectory;
+pub mod weights;
+pub mod workspace;
+
+pub use cdpr_core;
+pub use run::{RunOptions, run};
+pub use scenario::Scenario;
+
+use thiserror::Error;
+
+/// Everything that can go wrong in a simulation, with a message naming the culprit.
+#[derive(Debug, Error)]
+pub enum SimError {
+    /// A file could not be read or parsed (the message carries the line for TOML).
+    #[error("{path}: {message}")]
+    File {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A configuration field with a bad value.
+    #[error("scenario field `{field}` {message}")]
+    Config {
+        /// Dotted field name.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The robot is not physical.
+    #[error(transparent)]
+    Model(#[from] cdpr_core::ModelError),
+    /// The robot file has an unsupported number of cables.
+    #[error("the robot has {0} cables; 4 to 8 are supported")]
+    CableCount(usize),
+    /// A bad trajectory (file, samples).
+    #[error("{0}")]
+    Trajectory(String),
+    /// The desired trajectory leaves the wrench-closure workspace.
+    #[error("the desired trajectory leaves the wrench-closure workspace at t = {t:.3} s, pose ({:.4} m, {:.4} m, {:.4} rad)", .pose[0], .pose[1], .pose[2])]
+    OutsideWorkspace {
+        /// First time outside (s).
+        t: f64,
+        /// The pose there.
+        pose: [f64; 3],
+    },
+    /// A bad weights file.
+    #[error("{0}")]
+    Weights(String),
+    /// Neither a built-in scenario nor a file.
+    #[error("unknown scenario `{0}`: not a built-in (sim1, sim2, sim3) and no such file")]
+    UnknownScenario(String),
+    /// A step failed midway.
+    #[error("the simulation failed at t = {t:.3} s: {reason}")]
+    Step {
+        /// Time (s).
+        t: f64,
+        /// Why.
+        reason: String,
+    },
+    /// An output could not be written.
+    #[error("{0}")]
+    Output(String),
+}

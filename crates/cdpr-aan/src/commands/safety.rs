@@ -1,0 +1,301 @@
+//! `robustness`: what the controller rides through and what the supervisor catches.
+
+use crate::output::{ensure_dir, progress, write_atomic};
+use crate::plot::Chart;
+use anyhow::{Result, bail};
+use cdpr_sim::Scenario;
+use cdpr_sim::robustness::{
+    FaultCase, Outcome, RobustnessRow, TRACKED_MAX_ERROR_M, catalogue, evaluate, monte_carlo,
+};
+use cdpr_sim::run::{RunOptions, initial_weights, robot_file};
+use clap::Args;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::path::PathBuf;
+
+/// Arguments of `robustness`.
+#[derive(Args)]
+pub struct RobustnessArgs {
+    /// Base scenario: built-in name or TOML file.
+    scenario: String,
+    /// Monte Carlo trials with random uncertainty (documented ranges).
+    #[arg(long, default_value_t = 200, value_name = "N")]
+    trials: usize,
+    /// Seed of the Monte Carlo draws.
+    #[arg(long, default_value_t = 1, value_name = "S")]
+    seed: u64,
+    /// Time (s) at which time-bound faults start (break, stumble, sine disturbance).
+    #[arg(long, default_value_t = 1.5, value_name = "T")]
+    fault_time: f64,
+    /// Gait cycles per run instead of the scenario's.
+    #[arg(long, value_name = "N")]
+    cycles: Option<u32>,
+    /// Output folder (default results/robustness-<name>).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+/// `cdpr-aan robustness`.
+pub fn robustness(args: RobustnessArgs) -> Result<()> {
+    if !(args.fault_time.is_finite() && args.fault_time >= 0.0) {
+        bail!(
+            "--fault-time {} is invalid: expected a time >= 0 s",
+            args.fault_time
+        );
+    }
+    let base = Scenario::resolve(&args.scenario)?;
+    let file = robot_file(&base)?;
+    let limits = (file.tension_min, file.tension_max);
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::default_out(&format!("robustness-{}", base.name)));
+    ensure_dir(&out)?;
+    let w0 = initial_weights(&base, base.controller.config().neurons(), 0)?;
+    let options = RunOptions {
+        cycles: args.cycles,
+        initial_weights: Some(w0),
+    };
+    let mut cases: Vec<FaultCase> = catalogue(&base, args.fault_time);
+    cases.extend(monte_carlo(&base, args.trials, args.seed));
+    let started = std::time::Instant::now();
+    let bar = progress(cases.len() as u64, "robustness");
+    let rows = evaluate(&cases, &options, limits, &|| bar.inc(1));
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    write_atomic(&out.join("robustness.csv"), csv(&rows).as_bytes())?;
+    plots(&out, &rows)?;
+    let md = markdown(&base, &args, &rows, elapsed);
+    write_atomic(&out.join("robustness.md"), md.as_bytes())?;
+    let unsafe_runs = rows.iter().filter(|r| r.outcome == Outcome::Unsafe).count();
+    println!("{}", summary_table(&rows));
+    println!(
+        "{} runs in {elapsed:.1} s, {unsafe_runs} unsafe; robustness.csv, robustness.md and plots in {}",
+        rows.len(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn outcome_name(o: Outcome) -> &'static str {
+    match o {
+        Outcome::Tracked => "tracked",
+        Outcome::Held => "held",
+        Outcome::Unsafe => "UNSAFE",
+    }
+}
+
+fn csv(rows: &[RobustnessRow]) -> String {
+    let mut s = String::from(
+        "fault,parameter,size,unit,outcome,rms_error_m,max_error_m,effort_n_s,min_tension_n,max_tension_n,min_closure_margin,supervisor,tripped_at_s,reason,note\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+            r.fault,
+            r.parameter,
+            r.size,
+            r.unit,
+            outcome_name(r.outcome),
+            r.rms_error_m,
+            r.max_error_m,
+            r.effort_n_s,
+            r.min_tension_n,
+            r.max_tension_n,
+            r.min_closure_margin,
+            r.supervisor,
+            r.tripped_at_s.map(|t| t.to_string()).unwrap_or_default(),
+            r.reason,
+            r.note.replace('"', "'")
+        );
+    }
+    s
+}
+
+fn summary_table(rows: &[RobustnessRow]) -> String {
+    let mut by: BTreeMap<&str, [usize; 3]> = BTreeMap::new();
+    for r in rows {
+        let e = by.entry(r.fault.as_str()).or_default();
+        e[match r.outcome {
+            Outcome::Tracked => 0,
+            Outcome::Held => 1,
+            Outcome::Unsafe => 2,
+        }] += 1;
+    }
+    let mut s = String::from(
+        "| fault | runs | tracked | held by supervisor | unsafe |\n|---|---|---|---|---|\n",
+    );
+    for (f, c) in by {
+        let _ = writeln!(
+            s,
+            "| {f} | {} | {} | {} | {} |",
+            c.iter().sum::<usize>(),
+            c[0],
+            c[1],
+            c[2]
+        );
+    }
+    s
+}
+
+fn plots(out: &std::path::Path, rows: &[RobustnessRow]) -> Result<()> {
+    let mut families: Vec<&str> = rows
+        .iter()
+        .filter(|r| r.fault != "none" && r.fault != "monte_carlo")
+        .map(|r| r.fault.as_str())
+        .collect();
+    families.dedup();
+    for f in families {
+        let sel: Vec<&RobustnessRow> = rows.iter().filter(|r| r.fault == f).collect();
+        let unit = sel[0].unit.clone();
+        Chart::new(
+            &format!("{f}: last-cycle position error against fault size"),
+            &format!("{} ({unit})", sel[0].parameter),
+            "position error (m)",
+        )
+        .line(
+            "RMS |e_p|",
+            sel.iter().map(|r| (r.size, r.rms_error_m)).collect(),
+        )
+        .line(
+            "max |e_p|",
+            sel.iter().map(|r| (r.size, r.max_error_m)).collect(),
+        )
+        .save(out, &format!("robustness_{f}"))?;
+    }
+    let mc: Vec<&RobustnessRow> = rows.iter().filter(|r| r.fault == "monte_carlo").collect();
+    if !mc.is_empty() {
+        Chart::new(
+            "Monte Carlo trials: last-cycle position error",
+            "trial",
+            "position error (m)",
+        )
+        .line(
+            "RMS |e_p|",
+            mc.iter().map(|r| (r.size, r.rms_error_m)).collect(),
+        )
+        .line(
+            "max |e_p|",
+            mc.iter().map(|r| (r.size, r.max_error_m)).collect(),
+        )
+        .save(out, "robustness_monte_carlo")?;
+    }
+    Ok(())
+}
+
+fn markdown(
+    base: &Scenario,
+    args: &RobustnessArgs,
+    rows: &[RobustnessRow],
+    elapsed: f64,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Robustness of `{}`\n", base.name);
+    let _ = writeln!(
+        s,
+        "Generated by `cdpr-aan robustness {} --trials {} --seed {}` in {elapsed:.1} s ({} runs).",
+        args.scenario,
+        args.trials,
+        args.seed,
+        rows.len()
+    );
+    let _ = writeln!(
+        s,
+        "Time-bound faults start at t = {} s. A run is **tracked** when it completes with the last-cycle",
+        args.fault_time
+    );
+    let _ = writeln!(
+        s,
+        "position error below {TRACKED_MAX_ERROR_M} m, every commanded tension inside its limits and the body inside the"
+    );
+    let _ = writeln!(
+        s,
+        "wrench-closure workspace; **held** when the supervisor tripped and holds the limb; otherwise **unsafe**.\n"
+    );
+    let _ = writeln!(s, "## Outcomes\n");
+    s.push_str(&summary_table(rows));
+    let _ = writeln!(s, "\n## Single faults\n");
+    let _ = writeln!(
+        s,
+        "| fault | size | outcome | RMS e (m) | max e (m) | effort (N s) | tension range (N) | supervisor | tripped at (s) | reason |\n|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for r in rows.iter().filter(|r| r.fault != "monte_carlo") {
+        let _ = writeln!(
+            s,
+            "| {} | {} {} | {} | {:.4} | {:.4} | {:.2} | {:.1} to {:.1} | {} | {} | {} |",
+            r.fault,
+            r.size,
+            r.unit,
+            outcome_name(r.outcome),
+            r.rms_error_m,
+            r.max_error_m,
+            r.effort_n_s,
+            r.min_tension_n,
+            r.max_tension_n,
+            r.supervisor,
+            r.tripped_at_s
+                .map(|t| format!("{t:.3}"))
+                .unwrap_or_else(|| "-".into()),
+            if r.reason.is_empty() { "-" } else { &r.reason }
+        );
+    }
+    let mc: Vec<&RobustnessRow> = rows.iter().filter(|r| r.fault == "monte_carlo").collect();
+    if !mc.is_empty() {
+        let tracked: Vec<&&RobustnessRow> = mc
+            .iter()
+            .filter(|r| r.outcome == Outcome::Tracked)
+            .collect();
+        let worst = tracked.iter().map(|r| r.max_error_m).fold(0.0, f64::max);
+        let mean = tracked.iter().map(|r| r.rms_error_m).sum::<f64>() / tracked.len().max(1) as f64;
+        let _ = writeln!(s, "\n## Monte Carlo\n");
+        let _ = writeln!(
+            s,
+            "{} trials with uniform random uncertainty: measurement noise 0-2 mm (x, y), 0-4 mrad (phi),",
+            mc.len()
+        );
+        let _ = writeln!(
+            s,
+            "0-5 mm/s (velocities); delay 0-10 ms; 0-2% dropped measurements; anchor error 0-10 mm in the controller's"
+        );
+        let _ = writeln!(
+            s,
+            "model; mass and inertia x0.8-1.3; Coulomb friction 0-2 N; sine disturbance 0-5 N at 0.5-3 Hz.\n"
+        );
+        let _ = writeln!(
+            s,
+            "Tracked: {} of {}; mean last-cycle RMS error of those {mean:.4} m, worst max error {worst:.4} m.",
+            tracked.len(),
+            mc.len()
+        );
+        let held: Vec<String> = mc
+            .iter()
+            .filter(|r| r.outcome == Outcome::Held)
+            .map(|r| {
+                format!(
+                    "trial {} ({} at {:.3} s)",
+                    r.size,
+                    r.reason,
+                    r.tripped_at_s.unwrap_or(f64::NAN)
+                )
+            })
+            .collect();
+        if !held.is_empty() {
+            let _ = writeln!(s, "Held by the supervisor: {}.", held.join(", "));
+        }
+        let bad: Vec<String> = mc
+            .iter()
+            .filter(|r| r.outcome == Outcome::Unsafe)
+            .map(|r| format!("trial {}: {}", r.size, r.note))
+            .collect();
+        if !bad.is_empty() {
+            let _ = writeln!(s, "Unsafe: {}.", bad.join("; "));
+        }
+        let _ = writeln!(s, "\n![Monte Carlo errors](robustness_monte_carlo.png)");
+    }
+    let _ = writeln!(
+        s,
+        "\nPlots of error against each fault's size: `robustness_<fault>.png` beside this file."
+    );
+    s
+}

@@ -1,0 +1,372 @@
+//! `scenario`, `simulate`, `reproduce`.
+
+use crate::figures;
+use crate::output::{Recorder, ensure_dir, progress, write_atomic};
+use crate::report;
+use anyhow::{Context, Result, bail};
+use cdpr_core::math::Wrench;
+use cdpr_sim::run::RunSummary;
+use cdpr_sim::{RunOptions, Scenario, run, weights};
+use clap::{Args, Subcommand};
+use indicatif::ProgressBar;
+use rayon::prelude::*;
+use std::path::{Path, PathBuf};
+
+/// `scenario` subcommands.
+#[derive(Subcommand)]
+pub enum ScenarioAction {
+    /// List the built-in scenarios.
+    List,
+    /// Print a scenario (built-in name or file) as TOML with every key, to copy and edit.
+    Show {
+        /// Built-in name (sim1, sim2, sim3) or TOML path.
+        name: String,
+    },
+}
+
+/// Arguments of `simulate`.
+#[derive(Args)]
+pub struct SimulateArgs {
+    /// Scenarios: built-in names (sim1, sim2, sim3) or TOML files. Several run in parallel.
+    #[arg(required = true, value_name = "SCENARIO")]
+    scenarios: Vec<String>,
+    /// Output folder (default results/<name>; with several scenarios, <DIR>/<name>).
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// Number of gait cycles instead of the scenario's.
+    #[arg(long, value_name = "N")]
+    cycles: Option<u32>,
+    /// Write only summary.json and weights.csv (no time series, no figures).
+    #[arg(long)]
+    summary_only: bool,
+    /// Run each scenario once per fault seed in A:B (inclusive), e.g. 1:100, named <name>-seed<k>.
+    #[arg(long, value_name = "A:B")]
+    seeds: Option<String>,
+    /// Worker threads for batches (default: every core).
+    #[arg(long, value_name = "N")]
+    jobs: Option<usize>,
+}
+
+/// Arguments of `reproduce`.
+#[derive(Args)]
+pub struct ReproduceArgs {
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "results/paper")]
+    out: PathBuf,
+}
+
+/// `cdpr-aan scenario ...`.
+pub fn scenario(action: ScenarioAction) -> Result<()> {
+    match action {
+        ScenarioAction::List => {
+            for name in Scenario::builtin_names() {
+                let s = Scenario::resolve(name)?;
+                println!("{name:6} {}", s.description);
+            }
+        }
+        ScenarioAction::Show { name } => match Scenario::builtin_text(&name) {
+            Some(text) => {
+                let s = Scenario::resolve(&name)?;
+                print!(
+                    "{text}\n# --- every key, with the values this scenario uses ---\n{}",
+                    comment_out(&s.to_toml())
+                );
+            }
+            None => print!("{}", Scenario::resolve(&name)?.to_toml()),
+        },
+    }
+    Ok(())
+}
+
+fn comment_out(text: &str) -> String {
+    text.lines()
+        .map(|l| {
+            if l.is_empty() {
+                "\n".to_string()
+            } else {
+                format!("# {l}\n")
+            }
+        })
+        .collect()
+}
+
+/// Runs one scenario and writes its files into `dir`. Returns the summary and the recorder
+/// (for figures that combine runs). An incomplete run still writes what it has, then fails.
+pub fn simulate_one(
+    scenario: &Scenario,
+    dir: &Path,
+    options: &RunOptions,
+    summary_only: bool,
+    bar: ProgressBar,
+) -> Result<(RunSummary, Recorder)> {
+    ensure_dir(dir)?;
+    let mut rec = Recorder::new(if summary_only { None } else { Some(dir) }, bar)?;
+    let summary = run(scenario, options, &mut rec)
+        .with_context(|| format!("scenario `{}`", scenario.name))?;
+    rec.finish()?;
+    write_atomic(
+        &dir.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    write_atomic(
+        &dir.join("weights.csv"),
+        weights::to_csv(&summary.final_weights).as_bytes(),
+    )?;
+    if !summary_only && !rec.last_cycle.is_empty() {
+        figures::run_figures(dir, &scenario.name, &rec)?;
+    }
+    if !summary.complete {
+        bail!(
+            "scenario `{}` stopped early: {} (files so far are in {})",
+            scenario.name,
+            summary.error.clone().unwrap_or_default(),
+            dir.display()
+        );
+    }
+    Ok((summary, rec))
+}
+
+fn parse_seeds(s: &str) -> Result<std::ops::RangeInclusive<u64>> {
+    let (a, b) = s
+        .split_once(':')
+        .with_context(|| format!("--seeds `{s}` must be A:B, e.g. 1:100"))?;
+    let (a, b): (u64, u64) = (
+        a.trim()
+            .parse()
+            .with_context(|| format!("--seeds `{s}`: `{a}` is not a whole number"))?,
+        b.trim()
+            .parse()
+            .with_context(|| format!("--seeds `{s}`: `{b}` is not a whole number"))?,
+    );
+    if b < a {
+        bail!("--seeds `{s}`: the end is before the start");
+    }
+    Ok(a..=b)
+}
+
+/// `cdpr-aan simulate ...`.
+pub fn simulate(args: SimulateArgs) -> Result<()> {
+    let mut runs: Vec<Scenario> = Vec::new();
+    for name in &args.scenarios {
+        let s = Scenario::resolve(name)?;
+        match &args.seeds {
+            None => runs.push(s),
+            Some(range) => {
+                for seed in parse_seeds(range)? {
+                    let mut r = s.clone();
+                    r.faults.seed = seed;
+                    r.name = format!("{}-seed{seed}", s.name);
+                    runs.push(r);
+                }
+            }
+        }
+    }
+    let options = RunOptions {
+        cycles: args.cycles,
+        initial_weights: None,
+    };
+    if runs.len() == 1 {
+        let s = &runs[0];
+        let dir = args
+            .out
+            .clone()
+            .unwrap_or_else(|| crate::default_out(&s.name));
+        let total = (options.cycles.unwrap_or(s.cycles) as f64 * s.trajectory()?.period()
+            / s.simulation.dt)
+            .round() as u64;
+        let (summary, _) = simulate_one(
+            s,
+            &dir,
+            &options,
+            args.summary_only,
+            progress(total, "simulate"),
+        )?;
+        print_summary(&summary, &dir);
+        return Ok(());
+    }
+    let base = args.out.clone().unwrap_or_else(|| PathBuf::from("results"));
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.jobs.unwrap_or(0))
+        .build()?;
+    let bar = progress(runs.len() as u64, "batch");
+    let results: Vec<Result<RunSummary>> = pool.install(|| {
+        runs.par_iter()
+            .map(|s| {
+                let r = simulate_one(
+                    s,
+                    &base.join(&s.name),
+                    &options,
+                    args.summary_only,
+                    ProgressBar::hidden(),
+                )
+                .map(|(s, _)| s);
+                bar.inc(1);
+                r
+            })
+            .collect()
+    });
+    bar.finish_and_clear();
+    let mut failed = 0;
+    for (s, r) in runs.iter().zip(&results) {
+        match r {
+            Ok(sum) => {
+                let last = sum.last_cycle().cloned().unwrap_or_default();
+                println!(
+                    "{:24} rms error {:.4} m, effort {:.3} N s, |W| {:.3}",
+                    s.name, last.rms_position_error_m, last.effort_integral, last.final_w_hat_norm
+                );
+            }
+            Err(e) => {
+                failed += 1;
+                println!("{:24} FAILED: {e:#}", s.name);
+            }
+        }
+    }
+    println!(
+        "{} runs, {failed} failed; results in {}",
+        runs.len(),
+        base.display()
+    );
+    if failed > 0 {
+        bail!("{failed} of {} runs failed", runs.len());
+    }
+    Ok(())
+}
+
+fn print_summary(s: &RunSummary, dir: &Path) {
+    println!(
+        "scenario {} ({} cycles{})",
+        s.scenario,
+        s.cycles.len(),
+        if s.complete { "" } else { ", incomplete" }
+    );
+    println!(
+        "{:>5} {:>12} {:>12} {:>12} {:>10} {:>10} {:>9} {:>9} {:>8}",
+        "cycle",
+        "effort N s",
+        "nn N s",
+        "subject N s",
+        "rms e m",
+        "max e m",
+        "min tau",
+        "max tau",
+        "|W|"
+    );
+    for c in &s.cycles {
+        println!(
+            "{:>5} {:>12.3} {:>12.3} {:>12.3} {:>10.5} {:>10.5} {:>9.2} {:>9.2} {:>8.3}",
+            c.cycle,
+            c.effort_integral,
+            c.nn_effort_integral,
+            c.subject_effort_integral,
+            c.rms_position_error_m,
+            c.max_position_error_m,
+            c.min_tension_n,
+            c.max_tension_n,
+            c.final_w_hat_norm
+        );
+    }
+    println!("supervisor: {}", s.supervisor.final_state);
+    println!("files in {}", dir.display());
+}
+
+/// What `reproduce` computed, for the report.
+pub struct Reproduction {
+    /// Summaries of sim1, sim2, sim3.
+    pub sims: [RunSummary; 3],
+    /// sim3 effort over sim2 effort, last cycle.
+    pub ratio: f64,
+    /// |W| at the start of sim2 (= end of sim1).
+    pub w_start_sim2: f64,
+}
+
+/// The paper's PD-to-AAN effort ratio (Fig. 15: "230% higher").
+pub const PAPER_RATIO: f64 = 3.3;
+
+/// `cdpr-aan reproduce`.
+pub fn reproduce(args: ReproduceArgs) -> Result<()> {
+    let out = &args.out;
+    ensure_dir(out)?;
+    let started = std::time::Instant::now();
+    let scenarios: Vec<Scenario> = ["sim1", "sim2", "sim3"]
+        .iter()
+        .map(|n| Scenario::resolve(n))
+        .collect::<Result<_, _>>()?;
+    let steps = |s: &Scenario| (s.cycles as f64 * 3.0 / s.simulation.dt) as u64;
+    let (s1, rec1) = simulate_one(
+        &scenarios[0],
+        &out.join("sim1"),
+        &RunOptions::default(),
+        false,
+        progress(steps(&scenarios[0]), "sim1"),
+    )?;
+    let w: Vec<Wrench> = s1.final_weights.clone();
+    let from_sim1 = RunOptions {
+        cycles: None,
+        initial_weights: Some(w),
+    };
+    let (r2, r3) = rayon::join(
+        || {
+            simulate_one(
+                &scenarios[1],
+                &out.join("sim2"),
+                &from_sim1,
+                false,
+                ProgressBar::hidden(),
+            )
+        },
+        || {
+            simulate_one(
+                &scenarios[2],
+                &out.join("sim3"),
+                &from_sim1,
+                false,
+                ProgressBar::hidden(),
+            )
+        },
+    );
+    let ((s2, rec2), (s3, rec3)) = (r2?, r3?);
+    figures::dead_zone_figure(out)?;
+    figures::effort_comparison(out, &rec2, &rec3)?;
+    figures::path_comparison(out, &rec2, &rec3)?;
+    drop(rec1);
+    let e2 = s2
+        .last_cycle()
+        .map(|c| c.effort_integral)
+        .unwrap_or(f64::NAN);
+    let e3 = s3
+        .last_cycle()
+        .map(|c| c.effort_integral)
+        .unwrap_or(f64::NAN);
+    let ratio = e3 / e2;
+    let w_start_sim2 = s1
+        .last_cycle()
+        .map(|c| c.final_w_hat_norm)
+        .unwrap_or(f64::NAN);
+    let top = serde_json::json!({
+        "sim1": s1, "sim2": s2, "sim3": s3,
+        "pd_to_aan_effort_ratio": ratio,
+        "paper_pd_to_aan_effort_ratio": PAPER_RATIO,
+    });
+    write_atomic(
+        &out.join("summary.json"),
+        serde_json::to_string_pretty(&top)?.as_bytes(),
+    )?;
+    let rep = Reproduction {
+        sims: [s1, s2, s3],
+        ratio,
+        w_start_sim2,
+    };
+    let extra = report::ability_curve(out)?;
+    write_atomic(
+        &out.join("report.md"),
+        report::render(&rep, &extra).as_bytes(),
+    )?;
+    println!("{}", report::claims_table(&rep));
+    println!(
+        "report, figures and data in {} ({:.1} s)",
+        out.display(),
+        started.elapsed().as_secs_f64()
+    );
+    Ok(())
+}

@@ -1,0 +1,398 @@
+//! Running a [`Scenario`]: checks before any work, the loop, per-cycle metrics, and an
+//! [`Observer`] that sees every sample (to write files or draw a progress bar).
+
+use crate::faults::FaultInjector;
+use crate::metrics::{CycleAccumulator, CycleMetrics};
+use crate::plant::PlantState;
+use crate::robot_file::RobotFile;
+use crate::scenario::Scenario;
+use crate::simulation::{LoopSettings, Simulation};
+use crate::trajectory::Trajectory;
+use crate::{SimError, weights, with_cables};
+use cdpr_core::controller::{ControlOutput, Controller, ControllerState, DesiredState};
+use cdpr_core::math::{Real, Wrench};
+use cdpr_core::robot::CableRobot;
+use cdpr_core::supervisor::{FaultReason, Supervisor, SupervisorState};
+use cdpr_core::tension::is_wrench_closure;
+use serde::{Deserialize, Serialize};
+
+/// Facts about a run, given to the observer before the first sample.
+#[derive(Clone, Debug)]
+pub struct RunInfo {
+    /// Scenario name.
+    pub name: String,
+    /// Number of cables.
+    pub cables: usize,
+    /// Control periods to run.
+    pub total_steps: u64,
+    /// Control period (s).
+    pub dt: Real,
+    /// Gait-cycle period (s).
+    pub period: Real,
+    /// Cycles to run.
+    pub cycles: u32,
+}
+
+/// One control sample, for any number of cables.
+#[derive(Clone, Copy, Debug)]
+pub struct SampleView<'a> {
+    /// Cycle (1-based).
+    pub cycle: u32,
+    /// Time (s).
+    pub t: Real,
+    /// Desired state.
+    pub desired: &'a DesiredState,
+    /// True body state.
+    pub state: &'a PlantState,
+    /// Controller output (stale when `controlled` is false).
+    pub control: &'a ControlOutput,
+    /// Whether the controller ran.
+    pub controlled: bool,
+    /// Tensions sent (N).
+    pub tensions: &'a [Real],
+    /// Tensions applied by the cables (N).
+    pub applied: &'a [Real],
+    /// Saturation at `tau_max`.
+    pub saturated: bool,
+    /// Subject wrench (N, N, N m).
+    pub subject: &'a Wrench,
+    /// Supervisor state.
+    pub supervisor: SupervisorState,
+    /// Fault tripped in this sample.
+    pub tripped: Option<FaultReason>,
+}
+
+/// Sees a run as it goes. Every method has a do-nothing default.
+pub trait Observer {
+    /// Before the first sample.
+    fn begin(&mut self, _info: &RunInfo) -> Result<(), SimError> {
+        Ok(())
+    }
+    /// After every control sample.
+    fn sample(&mut self, _s: &SampleView<'_>) -> Result<(), SimError> {
+        Ok(())
+    }
+    /// After every completed cycle.
+    fn cycle_done(&mut self, _m: &CycleMetrics) {}
+}
+
+/// An observer that does nothing (summary-only runs).
+impl Observer for () {}
+
+/// Overrides for one run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Number of cycles instead of the scenario's.
+    pub cycles: Option<u32>,
+    /// Initial weights instead of the scenario's `initial_weights`.
+    pub initial_weights: Option<Vec<Wrench>>,
+}
+
+/// What the supervisor did during a run.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct SupervisorSummary {
+    /// Enabled for this run.
+    pub enabled: bool,
+    /// State at the end.
+    pub final_state: String,
+    /// Time of the trip (s), if it tripped.
+    pub tripped_at_s: Option<Real>,
+    /// Reason of the trip.
+    pub reason: Option<String>,
+    /// Samples in which the tension rate limit acted.
+    pub rate_limited_samples: u64,
+}
+
+/// The result of a run: one [`CycleMetrics`] per completed cycle, and whether it completed.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct RunSummary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Scenario description.
+    pub description: String,
+    /// Whether every cycle ran.
+    pub complete: bool,
+    /// Why the run stopped early, if it did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// Control law (`aan`, `pd`).
+    pub law: String,
+    /// Subject kind.
+    pub subject: String,
+    /// Number of cables.
+    pub cables: usize,
+    /// Per-cycle metrics, in order (a partial last cycle is included when the run stopped).
+    pub cycles: Vec<CycleMetrics>,
+    /// The supervisor's record.
+    pub supervisor: SupervisorSummary,
+    /// `W` at the end (written to `weights.csv`, not to JSON).
+    #[serde(skip)]
+    pub final_weights: Vec<Wrench>,
+    /// Controller state at the end (to resume).
+    #[serde(skip)]
+    pub final_state: ControllerState,
+}
+
+impl RunSummary {
+    /// The last completed cycle.
+    pub fn last_cycle(&self) -> Option<&CycleMetrics> {
+        self.cycles.last()
+    }
+}
+
+/// The nominal robot of a scenario (its `robot` file or the paper's).
+pub fn robot_file(scenario: &Scenario) -> Result<RobotFile, SimError> {
+    match &scenario.robot {
+        None => Ok(RobotFile::default()),
+        Some(p) => RobotFile::load(&scenario.path(p)),
+    }
+}
+
+/// Initial weights as the scenario asks (`zero`, a file, or another scenario's result).
+pub fn initial_weights(
+    scenario: &Scenario,
+    neurons: usize,
+    depth: u32,
+) -> Result<Vec<Wrench>, SimError> {
+    let spec = scenario.controller.initial_weights.trim();
+    if spec == "zero" {
+        return Ok(vec![Wrench::zeros(); neurons]);
+    }
+    if let Some(name) = spec.strip_prefix("scenario:") {
+        if depth > 4 {
+            return Err(SimError::Config {
+                field: "controller.initial_weights".into(),
+                message: format!("`{spec}` chains too many scenarios (a cycle?)"),
+            });
+        }
+        let base = if Scenario::builtin_text(name).is_some() {
+            Scenario::resolve(name)?
+        } else {
+            Scenario::resolve(&scenario.path(name).display().to_string())?
+        };
+        let w0 = initial_weights(&base, base.controller.config().neurons(), depth + 1)?;
+        let summary = run(
+            &base,
+            &RunOptions {
+                cycles: None,
+                initial_weights: Some(w0),
+            },
+            &mut (),
+        )?;
+        if !summary.complete {
+            return Err(SimError::Config {
+                field: "controller.initial_weights".into(),
+                message: format!(
+                    "scenario `{name}` did not complete: {}",
+                    summary.error.unwrap_or_default()
+                ),
+            });
+        }
+        if summary.final_weights.len() != neurons {
+            return Err(SimError::Weights(format!(
+                "scenario `{name}` has {} neurons, this one {neurons}",
+                summary.final_weights.len()
+            )));
+        }
+        return Ok(summary.final_weights);
+    }
+    weights::load(&scenario.path(spec), neurons)
+}
+
+/// Checks that the desired trajectory stays wrench-closure for `robot`, sampled every `dt`
+/// over one cycle; names the first time and pose that does not.
+pub fn check_trajectory<const N: usize>(
+    robot: &CableRobot<N>,
+    trajectory: &Trajectory,
+    dt: Real,
+) -> Result<(), SimError> {
+    let period = trajectory.period();
+    let n = ((period / dt).round() as usize).clamp(16, 200_000);
+    for i in 0..n {
+        let t = period * i as Real / n as Real;
+        let q = trajectory.sample(t).pose;
+        let ok = robot
+            .kinematics(&q)
+            .map(|k| is_wrench_closure(&k))
+            .unwrap_or(false);
+        if !ok {
+            return Err(SimError::OutsideWorkspace {
+                t,
+                pose: [q.x, q.y, q.z],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Runs a scenario. Errors before the first step (bad configuration, trajectory outside the
+/// workspace, unreadable files) are `Err`; a failure midway is a summary with
+/// `complete = false` and the reason, keeping the cycles run so far.
+pub fn run(
+    scenario: &Scenario,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, SimError> {
+    scenario.validate()?;
+    let file = robot_file(scenario)?;
+    with_cables!(file.cables.len(), N => run_with::<N>(scenario, &file.build::<N>()?, options, observer))
+}
+
+fn run_with<const N: usize>(
+    scenario: &Scenario,
+    nominal: &CableRobot<N>,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, SimError> {
+    let trajectory = scenario.trajectory()?;
+    let s = &scenario.simulation;
+    check_trajectory(nominal, &trajectory, s.dt)?;
+    let config = scenario.controller.config();
+    let neurons = config.neurons();
+    let w0 = match &options.initial_weights {
+        Some(w) => w.clone(),
+        None => initial_weights(scenario, neurons, 0)?,
+    };
+    let mut controller = Controller::new(config).map_err(|e| SimError::Config {
+        field: format!("controller.{}", e.field),
+        message: e.to_string(),
+    })?;
+    controller
+        .restore(&ControllerState {
+            weights: w0,
+            previous_error_rate: None,
+        })
+        .map_err(|e| SimError::Weights(format!("initial weights: {e}")))?;
+    let faults = &scenario.faults;
+    let plant = faults.plant(nominal);
+    let model = faults.model(nominal);
+    let supervisor = if scenario.supervisor.enabled {
+        Some(
+            Supervisor::new(scenario.supervisor.config(), model.clone()).map_err(|e| {
+                SimError::Config {
+                    field: format!("supervisor.{}", e.field),
+                    message: format!("{} is invalid", e.value),
+                }
+            })?,
+        )
+    } else {
+        None
+    };
+    let settings = LoopSettings {
+        dt: s.dt,
+        substeps: s.rk4_substeps,
+        method: s.method(),
+        tension_sensing: scenario.supervisor.tension_sensing,
+    };
+    let period = trajectory.period();
+    let cycles = options.cycles.unwrap_or(scenario.cycles);
+    let total = (cycles as Real * period / s.dt).round() as u64;
+    let subject = scenario.subject.subject();
+    let truth = plant.clone();
+    let mut sim = Simulation::new(
+        plant,
+        model,
+        controller,
+        supervisor,
+        trajectory,
+        subject,
+        FaultInjector::new(faults),
+        settings,
+    );
+    let info = RunInfo {
+        name: scenario.name.clone(),
+        cables: N,
+        total_steps: total,
+        dt: s.dt,
+        period,
+        cycles,
+    };
+    observer.begin(&info)?;
+
+    let mut summary = RunSummary {
+        scenario: scenario.name.clone(),
+        description: scenario.description.clone(),
+        complete: false,
+        error: None,
+        law: scenario.controller.config().law.name().into(),
+        subject: subject.name().into(),
+        cables: N,
+        ..Default::default()
+    };
+    let cycle_of = |k: u64| ((k as Real * s.dt) / period + 1e-9).floor() as u32 + 1;
+    let mut acc = CycleAccumulator::new(1);
+    let mut rate_limited = 0u64;
+    for k in 0..total {
+        let rec = match sim.step() {
+            Ok(r) => r,
+            Err(e) => {
+                summary.error = Some(e.to_string());
+                break;
+            }
+        };
+        let cycle = cycle_of(k);
+        let e = rec.state.pose - rec.desired.pose;
+        let (tau0, f_hat) = if rec.controlled {
+            (rec.control.tau0, rec.control.f_hat)
+        } else {
+            (Wrench::zeros(), Wrench::zeros())
+        };
+        acc.add(
+            s.dt,
+            &e,
+            &tau0,
+            &f_hat,
+            &rec.subject,
+            rec.tensions.as_slice(),
+            rec.saturated,
+        );
+        acc.add_margin(crate::workspace::closure_margin(&truth, &rec.state.pose));
+        rate_limited += rec.rate_limited as u64;
+        let view = SampleView {
+            cycle,
+            t: rec.t,
+            desired: &rec.desired,
+            state: &rec.state,
+            control: &rec.control,
+            controlled: rec.controlled,
+            tensions: rec.tensions.as_slice(),
+            applied: rec.applied.as_slice(),
+            saturated: rec.saturated,
+            subject: &rec.subject,
+            supervisor: rec.supervisor,
+            tripped: rec.tripped,
+        };
+        if let Err(e) = observer.sample(&view) {
+            summary.error = Some(e.to_string());
+            break;
+        }
+        if k + 1 == total || cycle_of(k + 1) != cycle {
+            let done = std::mem::replace(&mut acc, CycleAccumulator::new(cycle + 1))
+                .finish(sim.controller().weight_norm());
+            observer.cycle_done(&done);
+            summary.cycles.push(done);
+        }
+    }
+    if summary.error.is_none() {
+        summary.complete = true;
+    } else if !acc.is_empty() {
+        summary
+            .cycles
+            .push(acc.finish(sim.controller().weight_norm()));
+    }
+    summary.final_weights = sim.controller().network().weights().to_vec();
+    summary.final_state = sim.controller().state();
+    if let Some(sup) = sim.supervisor() {
+        let first = sup.first_fault();
+        summary.supervisor = SupervisorSummary {
+            enabled: true,
+            final_state: sup.state().name().into(),
+            tripped_at_s: first.map(|f| f.0),
+            reason: first.map(|f| f.1.name().into()),
+            rate_limited_samples: rate_limited,
+        };
+    } else {
+        summary.supervisor.final_state = "disabled".into();
+    }
+    Ok(summary)
+}

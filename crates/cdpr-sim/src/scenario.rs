@@ -1,0 +1,560 @@
+//! Scenario files (TOML): what to simulate. Every key has a default; unknown keys are
+//! refused with their line; [`Scenario::validate`] runs before any work and names the field.
+
+use crate::SimError;
+use crate::faults::FaultSection;
+use crate::subject::Subject;
+use crate::supervision::SupervisorSection;
+use crate::trajectory::{Gait, SplineTrajectory, Trajectory};
+use cdpr_core::controller::{ControlLaw, ControllerConfig, even_centres};
+use cdpr_core::math::{Real, Vector3};
+use cdpr_core::tension::TensionMethod;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The built-in scenarios, `(name, TOML)`: the paper's three simulations (spec section 7).
+pub const BUILTIN: [(&str, &str); 3] = [
+    ("sim1", include_str!("../scenarios/sim1.toml")),
+    ("sim2", include_str!("../scenarios/sim2.toml")),
+    ("sim3", include_str!("../scenarios/sim3.toml")),
+];
+
+/// A complete simulation description.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name of the run (output folder `results/<name>`). Default "custom".
+    pub name: String,
+    /// One line for reports. Default empty.
+    pub description: String,
+    /// Number of gait cycles to simulate. Default 5.
+    pub cycles: u32,
+    /// Robot file (TOML, see `cdpr-aan robot`), relative to the scenario file.
+    /// Default: the built-in paper robot.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
+    /// The desired motion.
+    pub trajectory: TrajectorySection,
+    /// Control law, gains and network.
+    pub controller: ControllerSection,
+    /// The person in the robot.
+    pub subject: SubjectSection,
+    /// Integration and tension distribution.
+    pub simulation: SimulationSection,
+    /// Faults and model uncertainty, all off by default.
+    pub faults: FaultSection,
+    /// The safety supervisor between controller and motors.
+    pub supervisor: SupervisorSection,
+    /// Folder that relative paths are resolved against (the scenario file's folder).
+    #[serde(skip)]
+    pub base_dir: PathBuf,
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "custom".into(),
+            description: String::new(),
+            cycles: 5,
+            robot: None,
+            trajectory: TrajectorySection::default(),
+            controller: ControllerSection::default(),
+            subject: SubjectSection::default(),
+            simulation: SimulationSection::default(),
+            faults: FaultSection::default(),
+            supervisor: SupervisorSection::default(),
+            base_dir: PathBuf::from("."),
+        }
+    }
+}
+
+/// Which desired trajectory.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum TrajectoryKind {
+    /// The built-in gait of spec section 2.
+    #[default]
+    Gait,
+    /// One cycle from a CSV file `t,x,y,phi`.
+    Csv,
+}
+
+/// `[trajectory]`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectorySection {
+    /// `"gait"` (default) or `"csv"`.
+    pub kind: TrajectoryKind,
+    /// Cycle period (s). Gait default 3 s; for CSV, stretches the file's cycle to this period
+    /// (default: the file's own, last time minus first).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period: Option<Real>,
+    /// Hip position (m), gait only. Default [0, 0.94].
+    pub hip: [Real; 2],
+    /// Thigh length `L_T` (m), gait only. Default 0.43.
+    pub thigh_length: Real,
+    /// Knee to shank centre of mass `d_c` (m), gait only. Default 0.186.
+    pub shank_com_distance: Real,
+    /// CSV file, relative to the scenario file (csv only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
+}
+
+impl Default for TrajectorySection {
+    fn default() -> Self {
+        let g = Gait::default();
+        Self {
+            kind: TrajectoryKind::Gait,
+            period: None,
+            hip: g.hip,
+            thigh_length: g.thigh_length,
+            shank_com_distance: g.shank_com_distance,
+            path: None,
+        }
+    }
+}
+
+/// Control law names in files.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum LawName {
+    /// Eq. (10).
+    #[default]
+    Aan,
+    /// Eq. (23).
+    Pd,
+}
+
+/// `[controller]`: the paper's Table 1 and spec section 4 by default.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSection {
+    /// `"aan"` (eq. 10, default) or `"pd"` (eq. 23).
+    pub law: LawName,
+    /// `eta` of `r = e_dot + eta e` (1/s). Default 0.4.
+    pub eta: Real,
+    /// Dead-zone sharpness `gamma` (1/m^3). Default 120.
+    pub gamma: Real,
+    /// Diagonal of `K_p` (N, N, N m). Default [50, 50, 0.2].
+    pub kp: [Real; 3],
+    /// Diagonal of `K_d` (N, N, N m). Default [150, 150, 1].
+    pub kd: [Real; 3],
+    /// `Gamma = adaptation_gain I` of eq. (12). Default 12.
+    pub adaptation_gain: Real,
+    /// Forgetting factor `rho` of eq. (12). Default 1e-4.
+    pub rho: Real,
+    /// Number of neurons `L`. Default 9.
+    pub neurons: usize,
+    /// Range the centres are evenly spaced in. Default [-7, 7].
+    pub centre_range: [Real; 2],
+    /// Explicit centres, one per neuron (overrides `neurons` and `centre_range`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub centres: Option<Vec<Real>>,
+    /// Gaussian variance `p` of every neuron. Default 50.
+    pub width: Real,
+    /// Bound `W_max` on `|W|_F`. Default 150.
+    pub w_max: Real,
+    /// Projection boundary layer `epsilon` in (0, 1]. Default 0.1.
+    pub epsilon: Real,
+    /// Initial weights: `"zero"` (default), a path to a `weights.csv` of an earlier run
+    /// (relative to the scenario file), or `"scenario:NAME"` to first run scenario NAME
+    /// (built-in or file) and start from its final weights.
+    pub initial_weights: String,
+}
+
+impl Default for ControllerSection {
+    fn default() -> Self {
+        let c = ControllerConfig::paper();
+        Self {
+            law: LawName::Aan,
+            eta: c.eta,
+            gamma: c.gamma,
+            kp: c.kp.into(),
+            kd: c.kd.into(),
+            adaptation_gain: c.adaptation_gain,
+            rho: c.rho,
+            neurons: c.neurons(),
+            centre_range: [-7.0, 7.0],
+            centres: None,
+            width: c.widths[0],
+            w_max: c.w_max,
+            epsilon: c.epsilon,
+            initial_weights: "zero".into(),
+        }
+    }
+}
+
+impl ControllerSection {
+    /// The core configuration this section describes.
+    pub fn config(&self) -> ControllerConfig {
+        let centres = self.centres.clone().unwrap_or_else(|| {
+            even_centres(self.neurons, self.centre_range[0], self.centre_range[1])
+        });
+        let widths = vec![self.width; centres.len()];
+        ControllerConfig {
+            law: match self.law {
+                LawName::Aan => ControlLaw::Aan,
+                LawName::Pd => ControlLaw::Pd,
+            },
+            eta: self.eta,
+            gamma: self.gamma,
+            kp: Vector3::from(self.kp),
+            kd: Vector3::from(self.kd),
+            adaptation_gain: self.adaptation_gain,
+            rho: self.rho,
+            centres,
+            widths,
+            w_max: self.w_max,
+            epsilon: self.epsilon,
+        }
+    }
+}
+
+/// Subject kinds in files.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SubjectKind {
+    /// `tau_s = 0`.
+    Passive,
+    /// Opposes a fraction of the desired wrench.
+    Resisting,
+    /// Produces `ability` times a computed-torque wrench.
+    #[default]
+    Able,
+}
+
+/// `[subject]` (spec section 5). Keys that do not belong to `kind` are ignored.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SubjectSection {
+    /// `"passive"`, `"resisting"` or `"able"` (default).
+    pub kind: SubjectKind,
+    /// Resisting: fraction of the desired wrench opposed. Default 0.1.
+    pub fraction: Real,
+    /// Able: ability `beta` (0 passive, 1 walks alone). Default 0.9.
+    pub ability: Real,
+    /// Able: natural frequency `w_n` (rad/s). Default 10.
+    pub natural_frequency: Real,
+    /// Able: damping ratio `zeta`. Default 1.
+    pub damping_ratio: Real,
+}
+
+impl Default for SubjectSection {
+    fn default() -> Self {
+        Self {
+            kind: SubjectKind::Able,
+            fraction: 0.1,
+            ability: 0.9,
+            natural_frequency: 10.0,
+            damping_ratio: 1.0,
+        }
+    }
+}
+
+impl SubjectSection {
+    /// The subject model.
+    pub fn subject(&self) -> Subject {
+        match self.kind {
+            SubjectKind::Passive => Subject::Passive,
+            SubjectKind::Resisting => Subject::Resisting {
+                fraction: self.fraction,
+            },
+            SubjectKind::Able => Subject::Able {
+                ability: self.ability,
+                natural_frequency: self.natural_frequency,
+                damping_ratio: self.damping_ratio,
+            },
+        }
+    }
+}
+
+/// Tension method names in files.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum MethodName {
+    /// Eq. (9) with the minimum-tension rule, clamped (spec section 3).
+    #[default]
+    Paper,
+    /// Exact bounds, least norm.
+    Bounded,
+}
+
+/// `[simulation]` (spec section 6).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationSection {
+    /// Control period `dt` (s), zero-order hold. Default 0.001.
+    pub dt: Real,
+    /// RK4 steps per control period. Default 1.
+    pub rk4_substeps: u32,
+    /// `"paper"` (default) or `"bounded"`.
+    pub tension_method: MethodName,
+}
+
+impl Default for SimulationSection {
+    fn default() -> Self {
+        Self {
+            dt: 1e-3,
+            rk4_substeps: 1,
+            tension_method: MethodName::Paper,
+        }
+    }
+}
+
+impl SimulationSection {
+    /// The core tension method.
+    pub fn method(&self) -> TensionMethod {
+        match self.tension_method {
+            MethodName::Paper => TensionMethod::Paper,
+            MethodName::Bounded => TensionMethod::Bounded,
+        }
+    }
+}
+
+fn field_error(field: &str, message: impl Into<String>) -> SimError {
+    SimError::Config {
+        field: field.to_string(),
+        message: message.into(),
+    }
+}
+
+fn check(field: &str, v: Real, ok: bool, expected: &str) -> Result<(), SimError> {
+    if ok && v.is_finite() {
+        Ok(())
+    } else {
+        Err(field_error(
+            field,
+            format!("{v} is invalid: expected {expected}"),
+        ))
+    }
+}
+
+impl Scenario {
+    /// Names of the built-in scenarios.
+    pub fn builtin_names() -> impl Iterator<Item = &'static str> {
+        BUILTIN.iter().map(|(n, _)| *n)
+    }
+
+    /// The TOML text of a built-in scenario.
+    pub fn builtin_text(name: &str) -> Option<&'static str> {
+        BUILTIN.iter().find(|(n, _)| *n == name).map(|(_, t)| *t)
+    }
+
+    /// A built-in scenario by name (`sim1`, `sim2`, `sim3`).
+    pub fn builtin(name: &str) -> Option<Self> {
+        let text = Self::builtin_text(name)?;
+        Self::from_toml(text, name, Path::new(".")).ok()
+    }
+
+    /// Parses and validates scenario TOML; `source` names it in errors.
+    pub fn from_toml(text: &str, source: &str, base_dir: &Path) -> Result<Self, SimError> {
+        let mut s: Self = toml::from_str(text).map_err(|e| SimError::File {
+            path: source.to_string(),
+            message: e.to_string(),
+        })?;
+        s.base_dir = base_dir.to_path_buf();
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// A built-in name or the path of a TOML file.
+    pub fn resolve(name_or_path: &str) -> Result<Self, SimError> {
+        if let Some(text) = Self::builtin_text(name_or_path) {
+            return Self::from_toml(text, name_or_path, Path::new("."));
+        }
+        let path = Path::new(name_or_path);
+        if !path.exists() {
+            return Err(SimError::UnknownScenario(name_or_path.to_string()));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::File {
+            path: name_or_path.into(),
+            message: e.to_string(),
+        })?;
+        let base = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        Self::from_toml(&text, name_or_path, &base)
+    }
+
+    /// The scenario as TOML (every key, defaults included).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Resolves a path of the scenario relative to its folder.
+    pub fn path(&self, relative: &str) -> PathBuf {
+        let p = Path::new(relative);
+        if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.base_dir.join(p)
+        }
+    }
+
+    /// Checks every number and combination; the error names the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        if self.cycles == 0 {
+            return Err(field_error(
+                "cycles",
+                "0 is invalid: expected at least 1 gait cycle",
+            ));
+        }
+        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
+            return Err(field_error(
+                "name",
+                format!(
+                    "{:?} is invalid: expected a non-empty name without slashes",
+                    self.name
+                ),
+            ));
+        }
+        let t = &self.trajectory;
+        if let Some(p) = t.period {
+            check("trajectory.period", p, p > 0.0, "a period > 0 s")?;
+        }
+        check(
+            "trajectory.thigh_length",
+            t.thigh_length,
+            t.thigh_length > 0.0,
+            "a length > 0 m",
+        )?;
+        check(
+            "trajectory.shank_com_distance",
+            t.shank_com_distance,
+            t.shank_com_distance >= 0.0,
+            "a length >= 0 m",
+        )?;
+        for v in t.hip {
+            check("trajectory.hip", v, true, "finite coordinates (m)")?;
+        }
+        if t.kind == TrajectoryKind::Csv && t.path.is_none() {
+            return Err(field_error(
+                "trajectory.path",
+                "is required when trajectory.kind = \"csv\"",
+            ));
+        }
+        let s = &self.simulation;
+        check("simulation.dt", s.dt, s.dt > 0.0, "a control period > 0 s")?;
+        if s.rk4_substeps == 0 {
+            return Err(field_error(
+                "simulation.rk4_substeps",
+                "0 is invalid: expected at least 1",
+            ));
+        }
+        let c = &self.controller;
+        if c.centres.is_none() && c.neurons == 0 {
+            return Err(field_error(
+                "controller.neurons",
+                "0 is invalid: expected at least 1 neuron",
+            ));
+        }
+        c.config().validate().map_err(|e| {
+            field_error(
+                &format!("controller.{}", e.field),
+                format!("{} is invalid: expected {}", e.value, e.expected),
+            )
+        })?;
+        let w = &c.initial_weights;
+        if w.is_empty() {
+            return Err(field_error(
+                "controller.initial_weights",
+                "expected \"zero\", a weights.csv path or \"scenario:NAME\"",
+            ));
+        }
+        let sub = &self.subject;
+        check("subject.fraction", sub.fraction, true, "a finite fraction")?;
+        check(
+            "subject.ability",
+            sub.ability,
+            sub.ability >= 0.0,
+            "an ability >= 0",
+        )?;
+        check(
+            "subject.natural_frequency",
+            sub.natural_frequency,
+            sub.natural_frequency > 0.0,
+            "a frequency > 0 rad/s",
+        )?;
+        check(
+            "subject.damping_ratio",
+            sub.damping_ratio,
+            sub.damping_ratio >= 0.0,
+            "a ratio >= 0",
+        )?;
+        self.faults.validate()?;
+        self.supervisor.validate()?;
+        Ok(())
+    }
+
+    /// The desired trajectory (reads the CSV file for `kind = "csv"`).
+    pub fn trajectory(&self) -> Result<Trajectory, SimError> {
+        let t = &self.trajectory;
+        let traj = match t.kind {
+            TrajectoryKind::Gait => Trajectory::Gait(Gait {
+                period: t.period.unwrap_or(3.0),
+                hip: t.hip,
+                thigh_length: t.thigh_length,
+                shank_com_distance: t.shank_com_distance,
+            }),
+            TrajectoryKind::Csv => {
+                let rel = t.path.as_deref().unwrap_or_default();
+                let spline = SplineTrajectory::from_csv(&self.path(rel))?;
+                Trajectory::Spline(match t.period {
+                    Some(p) => spline.with_period(p),
+                    None => spline,
+                })
+            }
+        };
+        let period = traj.period();
+        if self.simulation.dt * 8.0 > period {
+            return Err(field_error(
+                "simulation.dt",
+                format!(
+                    "{} s is too long for a {period} s cycle (at most period / 8)",
+                    self.simulation.dt
+                ),
+            ));
+        }
+        Ok(traj)
+    }
+
+    /// Sets a numeric (or string, or boolean) key by its dotted name, e.g.
+    /// `subject.ability`, re-validating the result. Used by sweeps.
+    pub fn with_value(&self, key: &str, value: Real) -> Result<Self, SimError> {
+        let mut doc = toml::Table::try_from(self).map_err(|e| field_error(key, e.to_string()))?;
+        let parts: Vec<&str> = key.split('.').collect();
+        let (last, parents) = parts
+            .split_last()
+            .ok_or_else(|| field_error(key, "empty key"))?;
+        let mut table = &mut doc;
+        for p in parents {
+            table = table
+                .get_mut(*p)
+                .and_then(|v| v.as_table_mut())
+                .ok_or_else(|| field_error(key, format!("no section `{p}`")))?;
+        }
+        let new = match table.get(*last) {
+            Some(toml::Value::Integer(_)) => {
+                if value.fract() != 0.0 {
+                    return Err(field_error(
+                        key,
+                        format!("{value} is invalid: expected a whole number"),
+                    ));
+                }
+                toml::Value::Integer(value as i64)
+            }
+            Some(toml::Value::Float(_)) => toml::Value::Float(value),
+            None if matches!(*last, "period") => toml::Value::Float(value),
+            Some(_) => return Err(field_error(key, "is not a numeric key")),
+            None => return Err(field_error(key, "no such key")),
+        };
+        table.insert(last.to_string(), new);
+        let mut s: Self = doc
+            .try_into()
+            .map_err(|e: toml::de::Error| field_error(key, e.to_string()))?;
+        s.base_dir = self.base_dir.clone();
+        s.validate()?;
+        Ok(s)
+    }
+}
