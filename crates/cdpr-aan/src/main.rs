@@ -48,6 +48,20 @@ enum Command {
 }
 
 fn main() {
+    std::panic::set_hook(Box::new(|info| {
+        let payload = info.payload();
+        let msg = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if msg.contains("Broken pipe") {
+            // the reader of our output went away (`| head`): not an error
+            std::process::exit(0);
+        }
+        eprintln!("internal error, this is a bug in cdpr-aan (please report it): {info}");
+        std::process::exit(101);
+    }));
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Robot(a) => commands::model::robot(a),

@@ -6,9 +6,9 @@
 //! 1. a measurement arrived (watchdog: at most `watchdog_periods` missing in a row);
 //! 2. it is finite and plausible: no pose jump larger than `max_speed dt + jump_allowance`;
 //! 3. end-effector speed within `max_speed` and `max_angular_speed`;
-//! 4. measured cable tensions (load cells or motor current, when available) inside
-//!    `[tau_min, tau_max]` widened by `tension_tolerance`, and within `tension_tolerance`
-//!    of what was commanded one period before (a snapped cable or a weak motor);
+//! 4. measured cable tensions (load cells or motor current, when available) above
+//!    `slack_tension` (a snapped or slack cable) and below `tau_max + tension_tolerance`,
+//!    and within `tension_tolerance` of what was commanded one period before (a weak motor);
 //! 5. the pose inside the wrench-closure workspace with margin `min_closure_margin`
 //!    (smallest null-vector entry over the largest);
 //! 6. position tracking error below `max_position_error`;
@@ -45,6 +45,9 @@ pub struct SupervisorConfig {
     /// Tolerance on measured tensions (N): widening of the limits and allowed difference from
     /// the previous command. Default 15.
     pub tension_tolerance: Real,
+    /// A measured tension below this is a slack or snapped cable (N). Default 2.5 (half the
+    /// paper's `tau_min`).
+    pub slack_tension: Real,
     /// Largest tension rate `|d tau / dt|` (N/s); faster changes are rate-limited. Default
     /// 50000 (50 N per ms: above the 32 N/ms the paper scenarios need at their first step).
     pub max_tension_rate: Real,
@@ -67,6 +70,7 @@ impl Default for SupervisorConfig {
             min_closure_margin: 0.02,
             max_position_error: 0.4,
             tension_tolerance: 15.0,
+            slack_tension: 2.5,
             max_tension_rate: 50_000.0,
             watchdog_periods: 5,
             hold_ramp_time: 0.05,
@@ -96,6 +100,7 @@ impl SupervisorConfig {
             ("min_closure_margin", self.min_closure_margin),
             ("max_position_error", self.max_position_error),
             ("tension_tolerance", self.tension_tolerance),
+            ("slack_tension", self.slack_tension),
             ("max_tension_rate", self.max_tension_rate),
             ("hold_ramp_time", self.hold_ramp_time),
             ("watchdog_periods", self.watchdog_periods as Real),
@@ -410,9 +415,10 @@ impl<const N: usize> Supervisor<N> {
         }
         if let Some(measured) = input.measured_tensions {
             let tol = c.tension_tolerance;
+            let low = c.slack_tension.min(self.model.tension_min);
             if measured
                 .iter()
-                .any(|&t| !(t >= self.model.tension_min - tol && t <= self.model.tension_max + tol))
+                .any(|&t| !(t >= low && t <= self.model.tension_max + tol))
             {
                 return Err(FaultReason::MeasuredTensionOutOfRange);
             }

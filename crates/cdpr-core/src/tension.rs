@@ -410,7 +410,7 @@ pub fn least_norm_tensions<const N: usize>(
     let mut mu = 1e-9 * scale;
     for _ in 0..500 {
         let residual = b - a * tau;
-        if residual.norm() <= tol {
+        if residual.norm() <= tol + 1e-13 * scale.sqrt() * tau.norm() {
             return Ok(tau);
         }
         let mut h = Matrix3::zeros();

@@ -27,6 +27,8 @@ pub struct SupervisorSection {
     pub max_position_error: Real,
     /// Tolerance on measured tensions (N). Default 15.
     pub tension_tolerance: Real,
+    /// Measured tension below which a cable counts as slack or snapped (N). Default 2.5.
+    pub slack_tension: Real,
     /// Tension rate limit (N/s). Default 50000.
     pub max_tension_rate: Real,
     /// Missing measurements in a row before the watchdog trips. Default 5.
@@ -51,6 +53,7 @@ impl Default for SupervisorSection {
             min_closure_margin: c.min_closure_margin,
             max_position_error: c.max_position_error,
             tension_tolerance: c.tension_tolerance,
+            slack_tension: c.slack_tension,
             max_tension_rate: c.max_tension_rate,
             watchdog_periods: c.watchdog_periods,
             hold_ramp_time: c.hold_ramp_time,
@@ -70,6 +73,7 @@ impl SupervisorSection {
             min_closure_margin: self.min_closure_margin,
             max_position_error: self.max_position_error,
             tension_tolerance: self.tension_tolerance,
+            slack_tension: self.slack_tension,
             max_tension_rate: self.max_tension_rate,
             watchdog_periods: self.watchdog_periods,
             hold_ramp_time: self.hold_ramp_time,

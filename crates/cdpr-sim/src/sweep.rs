@@ -76,14 +76,17 @@ pub struct SweepPoint {
     pub result: Result<CycleMetrics, String>,
 }
 
+/// A grid point: the `(key, value)` pairs and the scenario they make.
+pub type GridPoint = (Vec<(String, f64)>, Scenario);
+
 /// Builds the grid of scenarios (cartesian product; both laws when `compare_law`).
 /// Fails before any run if a key does not exist or a value is invalid.
 pub fn grid(
     base: &Scenario,
     params: &[ParamRange],
     compare_law: bool,
-) -> Result<Vec<(Vec<(String, f64)>, Scenario)>, SimError> {
-    let mut points: Vec<(Vec<(String, f64)>, Scenario)> = vec![(Vec::new(), base.clone())];
+) -> Result<Vec<GridPoint>, SimError> {
+    let mut points: Vec<GridPoint> = vec![(Vec::new(), base.clone())];
     for p in params {
         let mut next = Vec::new();
         for (vals, s) in &points {

@@ -195,7 +195,8 @@ fn non_finite_measurement_is_an_error_and_leaves_state() {
 
 #[test]
 fn invalid_config_names_field() {
-    let cases: Vec<(Box<dyn Fn(&mut ControllerConfig)>, &str)> = vec![
+    type Mutation = Box<dyn Fn(&mut ControllerConfig)>;
+    let cases: Vec<(Mutation, &str)> = vec![
         (Box::new(|c| c.gamma = 0.0), "gamma"),
         (Box::new(|c| c.kp.x = -1.0), "kp"),
         (Box::new(|c| c.w_max = 0.0), "w_max"),

@@ -37,3 +37,4 @@ static ALLOC: alloc_counter::Counting = alloc_counter::Counting;
 
 mod controller;
 mod model;
+mod supervisor;

@@ -1,0 +1,202 @@
+//! Scenario and robot files: defaults, unknown keys with their line, validation naming the
+//! field, and refusals before any work.
+
+use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::{RunOptions, Scenario, SimError, run};
+use std::path::Path;
+
+fn parse(text: &str) -> Result<Scenario, SimError> {
+    Scenario::from_toml(text, "test.toml", Path::new("."))
+}
+
+#[test]
+fn the_issue_example_parses_and_every_key_has_a_default() {
+    let s = parse(
+        r#"
+name = "my-run"
+cycles = 5
+[trajectory]
+kind = "gait"
+period = 3.0
+[controller]
+law = "aan"
+rho = 0.1
+initial_weights = "zero"
+[subject]
+kind = "able"
+ability = 0.9
+[simulation]
+dt = 0.001
+"#,
+    )
+    .unwrap();
+    assert_eq!(s.name, "my-run");
+    assert_eq!(parse("").unwrap().cycles, 5);
+    for name in ["sim1", "sim2", "sim3"] {
+        let b = Scenario::builtin(name).unwrap();
+        let again = parse(&b.to_toml()).unwrap();
+        assert_eq!(
+            again.controller, b.controller,
+            "{name} round-trips through TOML"
+        );
+    }
+}
+
+#[test]
+fn unknown_key_is_named_with_its_line() {
+    let err = parse("name = \"x\"\n[controller]\nrho = 0.1\ngama = 3\n")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("gama") && err.contains("line 4"), "{err}");
+    let err = parse("cycles = \"five\"\n").unwrap_err().to_string();
+    assert!(err.contains("cycles") || err.contains("line 1"), "{err}");
+}
+
+#[test]
+fn validation_names_the_field() {
+    let cases = [
+        ("[simulation]\ndt = 0.0\n", "simulation.dt"),
+        ("[simulation]\ndt = -1e-3\n", "simulation.dt"),
+        ("[trajectory]\nperiod = 0.0\n", "trajectory.period"),
+        ("[controller]\ngamma = -1.0\n", "controller.gamma"),
+        ("[controller]\nepsilon = 2.0\n", "controller.epsilon"),
+        ("[controller]\nrho = -0.5\n", "controller.rho"),
+        ("[controller]\nneurons = 0\n", "controller.neurons"),
+        ("[controller]\nw_max = 0.0\n", "controller.w_max"),
+        ("cycles = 0\n", "cycles"),
+        ("[trajectory]\nkind = \"csv\"\n", "trajectory.path"),
+        (
+            "[faults]\ndrop_probability = 1.5\n",
+            "faults.drop_probability",
+        ),
+        ("[supervisor]\nmax_speed = 0.0\n", "supervisor.max_speed"),
+    ];
+    for (text, field) in cases {
+        let err = parse(text).unwrap_err().to_string();
+        assert!(err.contains(field), "`{text}` gave `{err}`");
+    }
+}
+
+#[test]
+fn refusals_before_running() {
+    let dir = std::env::temp_dir().join(format!("cdpr-aan-config-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // a weights file of the wrong shape
+    std::fs::write(dir.join("w.csv"), "w_x,w_y,w_phi\n1,2,3\n").unwrap();
+    let s = Scenario::from_toml(
+        "[controller]\ninitial_weights = \"w.csv\"\n",
+        "s.toml",
+        &dir,
+    )
+    .unwrap();
+    let err = run(&s, &RunOptions::default(), &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("1 rows") && err.contains("9 neurons"), "{err}");
+    // a trajectory that leaves the wrench-closure workspace: the hip far above the frame
+    let s = Scenario::from_toml("[trajectory]\nhip = [0.0, 2.5]\n", "s.toml", &dir).unwrap();
+    let err = run(&s, &RunOptions::default(), &mut ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("leaves the wrench-closure workspace at t = 0.000 s"),
+        "{err}"
+    );
+    // a missing CSV
+    let s = Scenario::from_toml(
+        "[trajectory]\nkind = \"csv\"\npath = \"nope.csv\"\n",
+        "s.toml",
+        &dir,
+    )
+    .unwrap();
+    assert!(
+        run(&s, &RunOptions::default(), &mut ())
+            .unwrap_err()
+            .to_string()
+            .contains("nope.csv")
+    );
+    // dt too long for the cycle
+    let s = Scenario::from_toml("[simulation]\ndt = 1.0\n", "s.toml", &dir).unwrap();
+    assert!(
+        run(&s, &RunOptions::default(), &mut ())
+            .unwrap_err()
+            .to_string()
+            .contains("simulation.dt")
+    );
+    // a CSV trajectory relative to the scenario file runs
+    let gait = cdpr_sim::trajectory::Trajectory::Gait(Default::default());
+    std::fs::write(dir.join("walk.csv"), gait.to_csv(200)).unwrap();
+    let s = Scenario::from_toml(
+        "cycles = 1\n[trajectory]\nkind = \"csv\"\npath = \"walk.csv\"\n",
+        "s.toml",
+        &dir,
+    )
+    .unwrap();
+    assert!(run(&s, &RunOptions::default(), &mut ()).unwrap().complete);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn robot_file_round_trips_and_refuses_nonsense() {
+    let text = RobotFile::default().to_commented_toml();
+    let back = RobotFile::from_toml(&text, "robot.toml").unwrap();
+    assert_eq!(back, RobotFile::default());
+    assert_eq!(
+        back.build::<4>().unwrap(),
+        cdpr_core::robot::CableRobot::paper()
+    );
+    let err = RobotFile::from_toml("mas = 3\n", "r.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("mas") && err.contains("line 1"), "{err}");
+    let err = RobotFile::from_toml(&text.replace("mass = 6.0", "mass = -6.0"), "r.toml")
+        .unwrap()
+        .build::<4>()
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("mass"), "{err}");
+    let three = "[[cables]]\nanchor = [0.0, 1.0]\nattachment = [0.0, 0.0]\n".repeat(3);
+    assert!(
+        RobotFile::from_toml(&three, "r.toml")
+            .unwrap_err()
+            .to_string()
+            .contains("3 cables")
+    );
+}
+
+#[test]
+fn with_value_sets_dotted_keys() {
+    let s = Scenario::builtin("sim2").unwrap();
+    assert_eq!(
+        s.with_value("subject.ability", 0.3)
+            .unwrap()
+            .subject
+            .ability,
+        0.3
+    );
+    assert_eq!(
+        s.with_value("controller.rho", 0.5).unwrap().controller.rho,
+        0.5
+    );
+    assert_eq!(s.with_value("cycles", 2.0).unwrap().cycles, 2);
+    assert_eq!(
+        s.with_value("trajectory.period", 4.0)
+            .unwrap()
+            .trajectory
+            .period,
+        Some(4.0)
+    );
+    assert!(
+        s.with_value("subject.abilty", 0.3)
+            .unwrap_err()
+            .to_string()
+            .contains("abilty")
+    );
+    assert!(
+        s.with_value("simulation.dt", -1.0)
+            .unwrap_err()
+            .to_string()
+            .contains("simulation.dt")
+    );
+    assert!(s.with_value("cycles", 2.5).is_err());
+}

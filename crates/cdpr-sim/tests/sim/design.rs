@@ -1,0 +1,133 @@
+//! Design tools: the wrench-closure map against a brute-force check, the gait inside the
+//! map, and the assist-as-needed sweep.
+
+use cdpr_core::math::{Pose, Tensions, Wrench};
+use cdpr_core::robot::CableRobot;
+use cdpr_core::tension::least_norm_tensions;
+use cdpr_sim::run::RunOptions;
+use cdpr_sim::sweep::{ParamRange, sweep};
+use cdpr_sim::trajectory::{Gait, Trajectory};
+use cdpr_sim::workspace::{MapSpec, map, path_margins};
+use cdpr_sim::{Scenario, run};
+
+/// Brute force: a pose is wrench-closure iff some tensions tau >= 1 N balance each other
+/// (J^T tau = 0), found by the general QP, a different route from the null-vector sign test.
+fn brute_force_closure(robot: &CableRobot<4>, q: &Pose) -> bool {
+    let Ok(kin) = robot.kinematics(q) else {
+        return false;
+    };
+    least_norm_tensions(
+        &kin.jacobian.transpose(),
+        &Wrench::zeros(),
+        &Tensions::<4>::repeat(1.0),
+        &Tensions::<4>::repeat(1e9),
+    )
+    .is_ok()
+}
+
+#[test]
+fn closure_map_agrees_with_brute_force() {
+    let robot = CableRobot::paper();
+    let spec = MapSpec::frame(&robot, 40, vec![0.3], Wrench::new(50.0, 50.0, 0.5));
+    let m = map(&robot, &spec);
+    let mut inside = 0;
+    for (k, &v) in m.closure.iter().enumerate() {
+        let q = Pose::new(m.xs[k % 40], m.ys[k / 40], 0.3);
+        // skip cells on the boundary, where the two tests may round differently
+        let margin = cdpr_sim::workspace::closure_margin(&robot, &q);
+        if margin.abs() < 1e-6 {
+            continue;
+        }
+        assert_eq!(v > 0.5, brute_force_closure(&robot, &q), "cell {q:?}");
+        inside += (v > 0.5) as usize;
+    }
+    assert!(
+        inside > 100 && inside < 1500,
+        "{inside} of 1600 cells inside"
+    );
+    // the feasible share is 0 outside closure and in [0, 1] inside
+    assert!(
+        m.feasible_scale
+            .iter()
+            .zip(&m.closure)
+            .all(|(f, c)| (0.0..=1.0).contains(f) && (*c > 0.0 || *f == 0.0))
+    );
+}
+
+/// The built-in gait lies inside the wrench-closure workspace with a positive margin, and the
+/// margin reported is the smallest along the path.
+#[test]
+fn gait_is_inside_with_margin() {
+    let robot = CableRobot::paper();
+    let gait = Trajectory::Gait(Gait::default());
+    let m = path_margins(&robot, &gait, &Wrench::new(50.0, 50.0, 0.5), 300);
+    assert!(m.closure_margin.value > 0.2, "{:?}", m.closure_margin);
+    for i in 0..300 {
+        let q = gait.sample(3.0 * i as f64 / 300.0).pose;
+        assert!(cdpr_sim::workspace::closure_margin(&robot, &q) >= m.closure_margin.value - 1e-12);
+    }
+    assert!(m.feasible_scale.value > 0.0 && m.feasible_scale.value <= 1.0);
+}
+
+/// "Does the robot assist only as needed?": effort against subject ability, both laws,
+/// 11 steps, from sim1's weights. AAN effort falls as ability rises and is below the PD-type
+/// effort for an able subject. Runs in well under 10 s.
+#[test]
+fn ability_sweep_shows_assist_as_needed() {
+    let started = std::time::Instant::now();
+    let s1 = run(
+        &Scenario::builtin("sim1").unwrap(),
+        &RunOptions::default(),
+        &mut (),
+    )
+    .unwrap();
+    let base = Scenario::builtin("sim2").unwrap();
+    let params = [ParamRange::parse("subject.ability=0:1:11").unwrap()];
+    let options = RunOptions {
+        cycles: Some(3),
+        initial_weights: Some(s1.final_weights),
+    };
+    let points = sweep(&base, &params, true, &options, &|| {}).unwrap();
+    assert_eq!(points.len(), 22);
+    let effort = |law: &str| -> Vec<(f64, f64)> {
+        points
+            .iter()
+            .filter(|p| p.law == law)
+            .filter_map(|p| {
+                p.result
+                    .as_ref()
+                    .ok()
+                    .map(|m| (p.values[0].1, m.effort_integral))
+            })
+            .collect()
+    };
+    let aan = effort("aan");
+    assert_eq!(aan.len(), 11, "every AAN point runs");
+    for w in aan.windows(2) {
+        assert!(w[1].1 < w[0].1, "AAN effort must fall with ability: {w:?}");
+    }
+    let pd = effort("pd");
+    let at = |v: &[(f64, f64)], x: f64| {
+        v.iter()
+            .find(|p| (p.0 - x).abs() < 1e-9)
+            .map(|p| p.1)
+            .unwrap()
+    };
+    for able in [0.7, 0.8, 0.9] {
+        assert!(
+            at(&aan, able) < at(&pd, able),
+            "ability {able}: AAN {} PD {}",
+            at(&aan, able),
+            at(&pd, able)
+        );
+    }
+    // a point that fails is recorded with its reason, and the sweep went on
+    assert!(
+        points.iter().filter(|p| p.result.is_err()).all(|p| !p
+            .result
+            .as_ref()
+            .unwrap_err()
+            .is_empty())
+    );
+    assert!(started.elapsed().as_secs_f64() < 60.0);
+}

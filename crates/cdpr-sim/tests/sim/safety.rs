@@ -1,0 +1,189 @@
+//! Safety: the supervisor trips on injected faults in the full loop, a snapped cable ends in
+//! a hold within 50 ms, results never leave the limits, and the parsers never panic.
+
+use cdpr_sim::faults::DisturbanceKind;
+use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::run::{Observer, SampleView};
+use cdpr_sim::trajectory::SplineTrajectory;
+use cdpr_sim::{RunOptions, Scenario, SimError, run};
+use proptest::prelude::*;
+use std::path::Path;
+
+/// Records the tensions sent after a given time.
+struct After {
+    from: f64,
+    min: f64,
+    max: f64,
+}
+
+impl Observer for After {
+    fn sample(&mut self, s: &SampleView<'_>) -> Result<(), SimError> {
+        if s.t >= self.from {
+            for &t in s.tensions {
+                self.min = self.min.min(t);
+                self.max = self.max.max(t);
+            }
+        }
+        Ok(())
+    }
+}
+
+fn sim1_with(cycles: u32, set: impl Fn(&mut Scenario)) -> Scenario {
+    let mut s = Scenario::builtin("sim1").unwrap();
+    s.cycles = cycles;
+    set(&mut s);
+    s
+}
+
+/// A snapped cable (sim1, cable 2 at t = 1.5 s) is caught by the measured-tension check and
+/// the supervisor holds within 50 ms, every tension it sends staying inside [5, 400] N.
+#[test]
+fn cable_break_in_sim1_ends_in_hold_within_50_ms() {
+    for cable in 1..=4 {
+        let s = sim1_with(2, |s| {
+            s.faults.cable_break = cable;
+            s.faults.cable_break_time = 1.5;
+        });
+        let mut obs = After {
+            from: 1.5,
+            min: f64::INFINITY,
+            max: f64::NEG_INFINITY,
+        };
+        let r = run(&s, &RunOptions::default(), &mut obs).unwrap();
+        assert_eq!(r.supervisor.final_state, "holding", "cable {cable}");
+        let t = r.supervisor.tripped_at_s.unwrap();
+        assert!((1.5..=1.55).contains(&t), "cable {cable}: tripped at {t}");
+        assert!(
+            obs.min >= 5.0 && obs.max <= 400.0,
+            "cable {cable}: tensions {}..{}",
+            obs.min,
+            obs.max
+        );
+    }
+}
+
+fn trip_reason(s: &Scenario) -> Option<String> {
+    run(s, &RunOptions::default(), &mut ())
+        .unwrap()
+        .supervisor
+        .reason
+}
+
+/// Each fault trips its check; the nominal run trips none (see paper.rs).
+#[test]
+fn supervisor_checks_trip_on_their_faults() {
+    let cases: Vec<(Scenario, &str)> = vec![
+        (
+            sim1_with(1, |s| s.faults.drop_probability = 0.9),
+            "watchdog",
+        ),
+        (
+            sim1_with(1, |s| s.faults.motor_tension_limit = 25.0),
+            "tension_tracking",
+        ),
+        (
+            sim1_with(1, |s| s.faults.noise_position = 0.05),
+            "implausible_jump",
+        ),
+        (
+            sim1_with(1, |s| {
+                s.faults.disturbance = DisturbanceKind::Pulse;
+                s.faults.disturbance_amplitude = [0.0, -2000.0, 0.0];
+                s.faults.disturbance_start = 1.0;
+                s.faults.disturbance_duration = 0.05;
+                s.supervisor.tension_sensing = false;
+            }),
+            "overspeed",
+        ),
+        (
+            sim1_with(1, |s| s.supervisor.max_position_error = 0.05),
+            "tracking_error",
+        ),
+        (
+            sim1_with(1, |s| s.supervisor.min_closure_margin = 0.9),
+            "outside_workspace",
+        ),
+    ];
+    for (s, reason) in cases {
+        assert_eq!(
+            trip_reason(&s).as_deref(),
+            Some(reason),
+            "expected {reason}"
+        );
+    }
+}
+
+/// The supervisor catches, the bare controller does not: without the supervisor a
+/// snapped cable leaves the body outside the wrench-closure workspace or far off the path.
+#[test]
+fn without_supervisor_a_cable_break_is_not_caught() {
+    let s = sim1_with(2, |s| {
+        s.faults.cable_break = 1;
+        s.faults.cable_break_time = 1.5;
+        s.supervisor.enabled = false;
+    });
+    let r = run(&s, &RunOptions::default(), &mut ()).unwrap();
+    let worst = r
+        .cycles
+        .iter()
+        .map(|c| c.max_position_error_m)
+        .fold(0.0, f64::max);
+    let margin = r
+        .cycles
+        .iter()
+        .map(|c| c.min_closure_margin)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        !r.complete || worst > 0.15 || margin <= 0.0,
+        "worst {worst} margin {margin}"
+    );
+}
+
+/// Small uncertainty is ridden through: noise, delay and model errors keep tracking.
+#[test]
+fn small_uncertainty_is_tracked_without_a_trip() {
+    let s = sim1_with(20, |s| {
+        s.faults.noise_position = 5e-4;
+        s.faults.delay_samples = 5;
+        s.faults.anchor_error = 5e-3;
+        s.faults.mass_scale = 1.2;
+    });
+    let r = run(&s, &RunOptions::default(), &mut ()).unwrap();
+    assert_eq!(r.supervisor.final_state, "running");
+    assert!(r.last_cycle().unwrap().rms_position_error_m < 0.06);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    /// Arbitrary text into every parser: Ok or an error, never a panic.
+    #[test]
+    fn parsers_never_panic(text in ".{0,400}") {
+        let _ = Scenario::from_toml(&text, "fuzz.toml", Path::new("."));
+        let _ = RobotFile::from_toml(&text, "fuzz.toml");
+        let _ = SplineTrajectory::parse_csv(&text, "fuzz.csv");
+        let _ = cdpr_sim::weights::parse(&text, "fuzz.csv", 9);
+        let _ = cdpr_sim::sweep::ParamRange::parse(&text);
+    }
+
+    /// Structured CSV with random numbers (also huge, tiny, repeated times).
+    #[test]
+    fn csv_with_random_numbers_never_panics(rows in prop::collection::vec(prop::array::uniform4(prop::num::f64::ANY), 0..40)) {
+        let mut text = String::from("t,x,y,phi\n");
+        for r in &rows {
+            text.push_str(&format!("{},{},{},{}\n", r[0], r[1], r[2], r[3]));
+        }
+        if let Ok(s) = SplineTrajectory::parse_csv(&text, "fuzz.csv") {
+            let _ = s.sample(0.3);
+        }
+    }
+
+    /// Scenario keys with random values: validation refuses or the scenario is usable.
+    #[test]
+    fn scenario_values_never_panic(dt in prop::num::f64::ANY, gamma in prop::num::f64::ANY, ability in prop::num::f64::ANY, neurons in 0usize..40) {
+        let text = format!("[simulation]\ndt = {dt:?}\n[controller]\ngamma = {gamma:?}\nneurons = {neurons}\n[subject]\nability = {ability:?}\n");
+        if let Ok(s) = Scenario::from_toml(&text.replace("inf", "1e999").replace("NaN", "nan"), "fuzz.toml", Path::new(".")) {
+            let _ = s.trajectory();
+        }
+    }
+}
