@@ -34,15 +34,12 @@ fn main() {
         };
         let report = supervisor.step(
             &input,
-            |m| {
+            |m: &Measurement, kin| {
                 controller
                     .step(dt, m, &d, &mut out)
                     .map_err(|_| FaultReason::ControllerError)?;
-                let kin = robot
-                    .kinematics(&m.pose)
-                    .map_err(|_| FaultReason::OutsideWorkspace)?;
                 distribute(
-                    &kin,
+                    kin,
                     &out.tau0,
                     robot.tension_min,
                     robot.tension_max,

@@ -24,7 +24,7 @@
 
 use crate::controller::Measurement;
 use crate::math::{Pose, Real, Tensions, Vector3, Wrench};
-use crate::robot::CableRobot;
+use crate::robot::{CableRobot, Kinematics};
 use crate::tension::{TensionMethod, distribute, wrench_closure_margin};
 use thiserror::Error;
 
@@ -333,11 +333,12 @@ impl<const N: usize> Supervisor<N> {
     }
 
     /// One period. `control` runs the controller and tension distribution on a checked
-    /// measurement (only while Running); `out` receives the tensions to send (N).
+    /// measurement, given the model's kinematics at its pose (only while Running); `out`
+    /// receives the tensions to send (N).
     pub fn step(
         &mut self,
         input: &SupervisorInput<'_, N>,
-        control: impl FnOnce(&Measurement) -> Result<Tensions<N>, FaultReason>,
+        control: impl FnOnce(&Measurement, &Kinematics<N>) -> Result<Tensions<N>, FaultReason>,
         out: &mut Tensions<N>,
     ) -> SupervisorReport {
         let mut report = SupervisorReport {
@@ -357,9 +358,9 @@ impl<const N: usize> Supervisor<N> {
                         self.trip(input, FaultReason::Watchdog, &mut report);
                     }
                 }
-                Ok(Some(m)) => {
+                Ok(Some((m, kin))) => {
                     report.controlled = true;
-                    match control(&m).and_then(|t| self.check_command(&t).map(|()| t)) {
+                    match control(&m, &kin).and_then(|t| self.check_command(&t).map(|()| t)) {
                         Err(reason) => self.trip(input, reason, &mut report),
                         Ok(tensions) => {
                             let limited = self.rate_limit(&tensions, input.dt);
@@ -383,7 +384,7 @@ impl<const N: usize> Supervisor<N> {
     fn check(
         &mut self,
         input: &SupervisorInput<'_, N>,
-    ) -> Result<Option<Measurement>, FaultReason> {
+    ) -> Result<Option<(Measurement, Kinematics<N>)>, FaultReason> {
         let c = &self.config;
         let Some(m) = input.measurement else {
             self.missing += 1;
@@ -428,18 +429,17 @@ impl<const N: usize> Supervisor<N> {
                 }
             }
         }
-        let margin = self
+        let kin = self
             .model
             .kinematics(&m.pose)
-            .ok()
-            .and_then(|k| wrench_closure_margin(&k));
-        if !margin.is_some_and(|v| v >= c.min_closure_margin) {
+            .map_err(|_| FaultReason::OutsideWorkspace)?;
+        if !wrench_closure_margin(&kin).is_some_and(|v| v >= c.min_closure_margin) {
             return Err(FaultReason::OutsideWorkspace);
         }
         if (m.pose - input.desired_pose).xy().norm() > c.max_position_error {
             return Err(FaultReason::TrackingError);
         }
-        Ok(Some(*m))
+        Ok(Some((*m, kin)))
     }
 
     fn check_command(&self, t: &Tensions<N>) -> Result<(), FaultReason> {

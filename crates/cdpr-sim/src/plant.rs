@@ -4,7 +4,7 @@
 
 use cdpr_core::ModelError;
 use cdpr_core::math::{Acceleration, Pose, Real, Tensions, Twist, Wrench};
-use cdpr_core::robot::CableRobot;
+use cdpr_core::robot::{CableRobot, Kinematics};
 
 /// Position and velocity of the body.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -33,16 +33,31 @@ pub fn acceleration<const N: usize>(
     state: &PlantState,
     inputs: &HeldInputs<N>,
 ) -> Result<Acceleration, ModelError> {
-    let kin = robot.kinematics(&state.pose)?;
+    Ok(acceleration_with(
+        robot,
+        &robot.kinematics(&state.pose)?,
+        state,
+        inputs,
+    ))
+}
+
+/// Eq. (1) with the kinematics at `state.pose` already computed.
+#[inline]
+pub fn acceleration_with<const N: usize>(
+    robot: &CableRobot<N>,
+    kin: &Kinematics<N>,
+    state: &PlantState,
+    inputs: &HeldInputs<N>,
+) -> Acceleration {
     let rhs = inputs.subject + kin.cable_wrench(&inputs.tensions)
         - robot.gravity_wrench()
         - robot.friction_wrench(&state.velocity)
         - inputs.disturbance;
-    Ok(Acceleration::new(
+    Acceleration::new(
         rhs.x / robot.mass,
         rhs.y / robot.mass,
         rhs.z / robot.inertia,
-    ))
+    )
 }
 
 /// One classical RK4 step of length `h` for `x' = f(x)` on a [`PlantState`].
@@ -81,10 +96,33 @@ pub fn advance<const N: usize>(
     dt: Real,
     substeps: u32,
 ) -> Result<PlantState, ModelError> {
+    advance_from(
+        robot,
+        state,
+        &robot.kinematics(&state.pose)?,
+        inputs,
+        dt,
+        substeps,
+    )
+}
+
+/// [`advance`] reusing the kinematics `first` at `state.pose` for the first RK4 stage.
+pub fn advance_from<const N: usize>(
+    robot: &CableRobot<N>,
+    state: &PlantState,
+    first: &Kinematics<N>,
+    inputs: &HeldInputs<N>,
+    dt: Real,
+    substeps: u32,
+) -> Result<PlantState, ModelError> {
     let h = dt / substeps as Real;
     let mut s = *state;
+    let mut known = Some(first);
     for _ in 0..substeps {
-        s = rk4_step(&s, h, |x| acceleration(robot, x, inputs))?;
+        s = rk4_step(&s, h, |x| match known.take() {
+            Some(kin) => Ok(acceleration_with(robot, kin, x, inputs)),
+            None => acceleration(robot, x, inputs),
+        })?;
     }
     Ok(s)
 }

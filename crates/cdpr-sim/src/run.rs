@@ -288,7 +288,6 @@ fn run_with<const N: usize>(
     let cycles = options.cycles.unwrap_or(scenario.cycles);
     let total = (cycles as Real * period / s.dt).round() as u64;
     let subject = scenario.subject.subject();
-    let truth = plant.clone();
     let mut sim = Simulation::new(
         plant,
         model,
@@ -346,7 +345,7 @@ fn run_with<const N: usize>(
             rec.tensions.as_slice(),
             rec.saturated,
         );
-        acc.add_margin(crate::workspace::closure_margin(&truth, &rec.state.pose));
+        acc.add_margin(rec.closure_margin);
         rate_limited += rec.rate_limited as u64;
         let view = SampleView {
             cycle,

@@ -3,14 +3,14 @@
 
 use crate::SimError;
 use crate::faults::FaultInjector;
-use crate::plant::{HeldInputs, PlantState, advance};
+use crate::plant::{HeldInputs, PlantState, advance_from};
 use crate::subject::Subject;
 use crate::trajectory::Trajectory;
 use cdpr_core::controller::{ControlOutput, Controller, DesiredState, Measurement};
 use cdpr_core::math::{Real, Tensions, Wrench};
 use cdpr_core::robot::CableRobot;
 use cdpr_core::supervisor::{FaultReason, Supervisor, SupervisorInput, SupervisorState};
-use cdpr_core::tension::{TensionMethod, distribute};
+use cdpr_core::tension::{TensionMethod, distribute, wrench_closure_margin};
 
 /// Settings of the loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,6 +52,8 @@ pub struct StepRecord<const N: usize> {
     pub tripped: Option<FaultReason>,
     /// The tension rate limit acted.
     pub rate_limited: bool,
+    /// Wrench-closure margin of the true pose (min n / max n; <= 0 outside the workspace).
+    pub closure_margin: Real,
 }
 
 /// A running simulation. All buffers are allocated by [`Simulation::new`]; a step
@@ -165,15 +167,12 @@ impl<const N: usize> Simulation<N> {
                 };
                 let report = sup.step(
                     &input,
-                    |m: &Measurement| {
+                    |m: &Measurement, kin| {
                         controller
                             .step(dt, m, &desired, output)
                             .map_err(|_| FaultReason::ControllerError)?;
-                        let kin = model
-                            .kinematics(&m.pose)
-                            .map_err(|_| FaultReason::OutsideWorkspace)?;
                         let sol = distribute(
-                            &kin,
+                            kin,
                             &output.tau0,
                             model.tension_min,
                             model.tension_max,
@@ -238,7 +237,7 @@ impl<const N: usize> Simulation<N> {
             subject,
             disturbance: self.faults.disturbance(t),
         };
-        let record = StepRecord {
+        let mut record = StepRecord {
             t,
             desired,
             state: self.state,
@@ -251,10 +250,16 @@ impl<const N: usize> Simulation<N> {
             supervisor: state,
             tripped,
             rate_limited,
+            closure_margin: 0.0,
         };
-        let next = advance(
+        let truth_kin = self
+            .plant
+            .kinematics(&self.state.pose)
+            .map_err(|e| step_error(e.to_string()))?;
+        let next = advance_from(
             &self.plant,
             &self.state,
+            &truth_kin,
             &inputs,
             dt,
             self.settings.substeps,
@@ -268,6 +273,7 @@ impl<const N: usize> Simulation<N> {
         {
             return Err(step_error("the plant state became non-finite".into()));
         }
+        record.closure_margin = wrench_closure_margin(&truth_kin).unwrap_or(Real::NEG_INFINITY);
         self.state = next;
         self.applied = Some(applied);
         self.step += 1;

@@ -63,14 +63,13 @@ impl Default for Gait {
     }
 }
 
-/// `(theta, theta_dot, theta_ddot)` in radians of a series at time `t` for period `period`.
-fn series(coef: &FourierSeries, t: Real, period: Real) -> (Real, Real, Real) {
+/// `(theta, theta_dot, theta_ddot)` in radians of a series, given `(cos, sin)` of the
+/// harmonics `k w t`, k = 1..4.
+fn series(coef: &FourierSeries, harmonics: &[(Real, Real); 4], w: Real) -> (Real, Real, Real) {
     let deg = PI / 180.0;
-    let w = 2.0 * PI / period;
     let (mut th, mut thd, mut thdd) = (coef.0, 0.0, 0.0);
-    for (k, &(a, b)) in coef.1.iter().enumerate() {
+    for (k, (&(a, b), &(c, s))) in coef.1.iter().zip(harmonics).enumerate() {
         let kw = (k as Real + 1.0) * w;
-        let (s, c) = (kw * t).sin_cos();
         th += a * c + b * s;
         thd += kw * (-a * s + b * c);
         thdd += -kw * kw * (a * c + b * s);
@@ -78,11 +77,24 @@ fn series(coef: &FourierSeries, t: Real, period: Real) -> (Real, Real, Real) {
     (th * deg, thd * deg, thdd * deg)
 }
 
+/// `(cos k w t, sin k w t)` for k = 1..4 from one `sin_cos` by the angle-addition recurrence.
+fn harmonics(w: Real, t: Real) -> [(Real, Real); 4] {
+    let (s1, c1) = (w * t).sin_cos();
+    let mut h = [(c1, s1); 4];
+    for k in 1..4 {
+        let (c, s) = h[k - 1];
+        h[k] = (c * c1 - s * s1, s * c1 + c * s1);
+    }
+    h
+}
+
 impl Gait {
     /// `q_d`, `q_d_dot`, `q_d_ddot` at time `t` (s), exact derivatives.
     pub fn sample(&self, t: Real) -> DesiredState {
-        let (tt, tt_d, tt_dd) = series(&THIGH_SERIES, t, self.period);
-        let (ts, ts_d, ts_dd) = series(&SHANK_SERIES, t, self.period);
+        let w = 2.0 * PI / self.period;
+        let h = harmonics(w, t);
+        let (tt, tt_d, tt_dd) = series(&THIGH_SERIES, &h, w);
+        let (ts, ts_d, ts_dd) = series(&SHANK_SERIES, &h, w);
         let (lt, dc) = (self.thigh_length, self.shank_com_distance);
         let (st, ct) = tt.sin_cos();
         let (ss, cs) = ts.sin_cos();

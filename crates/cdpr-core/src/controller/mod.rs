@@ -406,7 +406,6 @@ impl Controller {
         let z: NetworkInput = [
             1.0, e.x, e.y, e.z, e_dot.x, e_dot.y, e_dot.z, e_ddot.x, e_ddot.y, e_ddot.z,
         ];
-        let weight_norm = self.network.weight_norm();
         let f_hat = self.network.evaluate(&z);
         let tau0 = match c.law {
             ControlLaw::Aan => {
@@ -419,15 +418,20 @@ impl Controller {
         if !finite(&tau0) {
             return Err(ControlError::Overflow);
         }
-        let projected = self.adaptation_rate(&r);
+        let (projected, w_sq) = self.adaptation_rate(&r);
         if !self.update.iter().all(finite) {
             return Err(ControlError::Overflow);
         }
         // commit: W_{k+1} = W_k + dt Proj(Y(W_k)), then the safety net |W|_F <= W_max.
+        let mut next_sq = 0.0;
         for (w, y) in self.network.weights.iter_mut().zip(&self.update) {
             *w += y * dt;
+            next_sq += w.norm_squared();
         }
-        self.clip_weights();
+        if next_sq > self.config.w_max * self.config.w_max {
+            self.clip_weights();
+        }
+        let weight_norm = w_sq.sqrt();
         self.previous_error_rate = Some(e_dot);
         *out = ControlOutput {
             tau0,
@@ -446,8 +450,8 @@ impl Controller {
     /// with the smooth projection of spec section 4 (Lavretsky & Wise on the whole matrix):
     /// `f = ((1+eps)|W|^2 - W_max^2) / (eps W_max^2)`; if `f > 0` and `<Y, grad f> > 0`,
     /// `Proj(Y) = Y - <Y, W>/|W|^2 f W` (the `grad f = 2 (1+eps) W / (eps W_max^2)` factors
-    /// cancel). Returns whether the projection acted.
-    fn adaptation_rate(&mut self, r: &Twist) -> bool {
+    /// cancel). Returns whether the projection acted, and `|W|_F^2` of the current weights.
+    fn adaptation_rate(&mut self, r: &Twist) -> (bool, Real) {
         let c = &self.config;
         let g = c.adaptation_gain;
         let mut w_sq = 0.0;
@@ -469,9 +473,9 @@ impl Controller {
             for (y, w) in self.update.iter_mut().zip(&self.network.weights) {
                 *y -= w * k;
             }
-            true
+            (true, w_sq)
         } else {
-            false
+            (false, w_sq)
         }
     }
 

@@ -17,9 +17,12 @@ pub type NetworkInput = [Real; INPUTS];
 /// [`RbfNetwork::new`]; evaluation is allocation-free.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RbfNetwork {
-    centres: Vec<NetworkInput>,
-    /// `1 / (2 p_ik)`, precomputed.
-    inv_two_widths: Vec<NetworkInput>,
+    /// Centre `mu_i` of each neuron (the same for every input).
+    centres: Vec<Real>,
+    /// `1 / (2 p_i)`, precomputed.
+    inv_two_widths: Vec<Real>,
+    /// `INPUTS mu_i^2`, precomputed.
+    centre_sq: Vec<Real>,
     /// Weight rows `W_i` (one `Wrench`-shaped row per neuron).
     pub(crate) weights: Vec<Wrench>,
     /// Activations of the last evaluation.
@@ -33,8 +36,9 @@ impl RbfNetwork {
     pub fn new(centres: &[Real], widths: &[Real]) -> Self {
         let l = centres.len();
         Self {
-            centres: centres.iter().map(|&c| [c; INPUTS]).collect(),
-            inv_two_widths: widths.iter().map(|&p| [1.0 / (2.0 * p); INPUTS]).collect(),
+            centres: centres.to_vec(),
+            inv_two_widths: widths.iter().map(|&p| 1.0 / (2.0 * p)).collect(),
+            centre_sq: centres.iter().map(|&c| INPUTS as Real * c * c).collect(),
             weights: vec![Wrench::zeros(); l],
             sigma: vec![0.0; l],
         }
@@ -65,19 +69,23 @@ impl RbfNetwork {
     }
 
     /// Computes `sigma(z)` into the network's buffer and returns `f_hat = W^T sigma(z)`.
-    /// One pass over the inputs per neuron, one `exp` per neuron.
+    ///
+    /// Every neuron has one centre and one width for all inputs, so
+    /// `sum_k (z_k - mu_i)^2 = S2 - 2 mu_i S1 + N1 mu_i^2` with `S1 = sum z_k`, `S2 = sum z_k^2`:
+    /// one pass over the inputs for all neurons, then 3 flops and one `exp` per neuron.
     #[inline]
     pub fn evaluate(&mut self, z: &NetworkInput) -> Wrench {
+        let (mut s1, mut s2) = (0.0, 0.0);
+        for &v in z {
+            s1 += v;
+            s2 += v * v;
+        }
         let mut out = Wrench::zeros();
         for i in 0..self.centres.len() {
-            let mu = &self.centres[i];
-            let k = &self.inv_two_widths[i];
-            let mut s = 0.0;
-            for j in 0..INPUTS {
-                let d = z[j] - mu[j];
-                s += d * d * k[j];
-            }
-            let sigma = (-s).exp();
+            let mu = self.centres[i];
+            // clamp at 0: the expanded square can dip below zero by round-off
+            let d2 = (s2 - 2.0 * mu * s1 + self.centre_sq[i]).max(0.0);
+            let sigma = (-d2 * self.inv_two_widths[i]).exp();
             self.sigma[i] = sigma;
             out += self.weights[i] * sigma;
         }
@@ -90,7 +98,7 @@ impl RbfNetwork {
         self.centres
             .iter()
             .zip(&self.inv_two_widths)
-            .map(|(mu, k)| (-2.0 * (1.0 - mu[0]).powi(2) * k[0]).exp())
+            .map(|(mu, k)| (-2.0 * (1.0 - mu).powi(2) * k).exp())
             .sum::<Real>()
             .sqrt()
     }

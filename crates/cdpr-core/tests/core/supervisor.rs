@@ -42,7 +42,7 @@ fn running(k: usize) -> (Supervisor<4>, Tensions<4>) {
             measured_tensions: Some(&nominal),
             desired_pose: &pose0(),
         };
-        let r = s.step(&input, |_| Ok(nominal), &mut out);
+        let r = s.step(&input, |_, _| Ok(nominal), &mut out);
         assert_eq!(r.state, SupervisorState::Running);
     }
     (s, nominal)
@@ -62,7 +62,7 @@ fn one(
         measured_tensions: measured,
         desired_pose: &pose0(),
     };
-    s.step(&input, |_| command, out)
+    s.step(&input, |_, _| command, out)
 }
 
 #[test]
@@ -249,12 +249,12 @@ fn hold_ramps_within_its_time_to_gravity_balance() {
         measured_tensions: None,
         desired_pose: &origin,
     };
-    let r = s.step(&input(0.1), |_| Ok(nominal), &mut out);
+    let r = s.step(&input(0.1), |_, _| Ok(nominal), &mut out);
     assert_eq!(r.tripped, Some(FaultReason::TrackingError));
     for k in 1..=60 {
         s.step(
             &input(0.1 + k as f64 * DT),
-            |_| panic!("no control while holding"),
+            |_, _| panic!("no control while holding"),
             &mut out,
         );
     }
@@ -288,7 +288,7 @@ fn supervised_period_allocates_nothing() {
                 measured_tensions: Some(&nominal),
                 desired_pose: &pose0(),
             };
-            s.step(&input, |_| Ok(nominal), &mut out);
+            s.step(&input, |_, _| Ok(nominal), &mut out);
         }
     });
     assert_eq!(n, 0);

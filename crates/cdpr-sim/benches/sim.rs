@@ -1,0 +1,94 @@
+//! Simulation costs: one gait cycle of the full loop, the work of `reproduce --summary-only`,
+//! and a batch on 1 and 2 threads (the parallel speed-up).
+#![allow(missing_docs, clippy::unwrap_used)]
+
+use cdpr_core::controller::Controller;
+use cdpr_core::robot::CableRobot;
+use cdpr_core::supervisor::Supervisor;
+use cdpr_core::tension::TensionMethod;
+use cdpr_sim::faults::FaultInjector;
+use cdpr_sim::simulation::{LoopSettings, Simulation};
+use cdpr_sim::{RunOptions, Scenario, run};
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+
+fn simulation(s: &Scenario) -> Simulation<4> {
+    let robot = CableRobot::paper();
+    Simulation::new(
+        robot.clone(),
+        robot.clone(),
+        Controller::new(s.controller.config()).unwrap(),
+        Some(Supervisor::new(s.supervisor.config(), robot).unwrap()),
+        s.trajectory().unwrap(),
+        s.subject.subject(),
+        FaultInjector::new(&s.faults),
+        LoopSettings {
+            dt: 1e-3,
+            substeps: 1,
+            method: TensionMethod::Paper,
+            tension_sensing: true,
+        },
+    )
+}
+
+fn gait_cycle(c: &mut Criterion) {
+    let s = Scenario::builtin("sim1").unwrap();
+    let mut g = c.benchmark_group("simulation");
+    g.sample_size(30);
+    g.bench_function("gait_cycle_3000_steps", |b| {
+        b.iter_batched(
+            || simulation(&s),
+            |mut sim| {
+                for _ in 0..3000 {
+                    black_box(sim.step().unwrap());
+                }
+                sim
+            },
+            criterion::BatchSize::LargeInput,
+        )
+    });
+    g.sample_size(10);
+    g.bench_function("reproduce_summary_only", |b| {
+        b.iter(|| {
+            let s1 = run(
+                &Scenario::builtin("sim1").unwrap(),
+                &RunOptions::default(),
+                &mut (),
+            )
+            .unwrap();
+            let from = RunOptions {
+                cycles: None,
+                initial_weights: Some(s1.final_weights),
+            };
+            let s2 = run(&Scenario::builtin("sim2").unwrap(), &from, &mut ()).unwrap();
+            let s3 = run(&Scenario::builtin("sim3").unwrap(), &from, &mut ()).unwrap();
+            black_box((s2.cycles.len(), s3.cycles.len()))
+        })
+    });
+    let batch: Vec<Scenario> = (1..=8)
+        .map(|seed| {
+            let mut s = Scenario::builtin("sim1").unwrap();
+            s.cycles = 4;
+            s.faults.seed = seed;
+            s.faults.noise_position = 5e-4;
+            s
+        })
+        .collect();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        g.bench_function(format!("batch_8_runs_{threads}_threads"), |b| {
+            b.iter(|| {
+                pool.install(|| {
+                    cdpr_sim::batch::run_batch(&batch, &RunOptions::default(), &|| {}).len()
+                })
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, gait_cycle);
+criterion_main!(benches);
