@@ -61,5 +61,24 @@ fn kinematics(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, control_step, tensions, kinematics);
+/// The transcendental primitives the per-step lower bound in docs/performance.md is built from.
+fn primitives(c: &mut Criterion) {
+    let mut x = 0.123f64;
+    c.bench_function("primitive_exp", |b| {
+        b.iter(|| black_box(black_box(x).exp()))
+    });
+    c.bench_function("primitive_tanh", |b| {
+        b.iter(|| black_box(black_box(x).tanh()))
+    });
+    c.bench_function("primitive_sin_cos", |b| {
+        b.iter(|| black_box(black_box(x).sin_cos()))
+    });
+    c.bench_function("primitive_sqrt", |b| {
+        b.iter(|| black_box(black_box(x).sqrt()))
+    });
+    x += 1.0;
+    black_box(x);
+}
+
+criterion_group!(benches, control_step, tensions, kinematics, primitives);
 criterion_main!(benches);

@@ -219,6 +219,8 @@ pub struct SupervisorReport {
     pub rate_limited: bool,
     /// Whether the controller was consulted this period.
     pub controlled: bool,
+    /// Wrench-closure margin of the measured pose (model), when it was checked.
+    pub closure_margin: Option<Real>,
 }
 
 /// What the supervisor is told each period.
@@ -346,6 +348,7 @@ impl<const N: usize> Supervisor<N> {
             tripped: None,
             rate_limited: false,
             controlled: false,
+            closure_margin: None,
         };
         if self.state == SupervisorState::Running {
             match self.check(input) {
@@ -358,8 +361,9 @@ impl<const N: usize> Supervisor<N> {
                         self.trip(input, FaultReason::Watchdog, &mut report);
                     }
                 }
-                Ok(Some((m, kin))) => {
+                Ok(Some((m, kin, margin))) => {
                     report.controlled = true;
+                    report.closure_margin = Some(margin);
                     match control(&m, &kin).and_then(|t| self.check_command(&t).map(|()| t)) {
                         Err(reason) => self.trip(input, reason, &mut report),
                         Ok(tensions) => {
@@ -384,7 +388,7 @@ impl<const N: usize> Supervisor<N> {
     fn check(
         &mut self,
         input: &SupervisorInput<'_, N>,
-    ) -> Result<Option<(Measurement, Kinematics<N>)>, FaultReason> {
+    ) -> Result<Option<(Measurement, Kinematics<N>, Real)>, FaultReason> {
         let c = &self.config;
         let Some(m) = input.measurement else {
             self.missing += 1;
@@ -433,13 +437,14 @@ impl<const N: usize> Supervisor<N> {
             .model
             .kinematics(&m.pose)
             .map_err(|_| FaultReason::OutsideWorkspace)?;
-        if !wrench_closure_margin(&kin).is_some_and(|v| v >= c.min_closure_margin) {
+        let margin = wrench_closure_margin(&kin).unwrap_or(Real::NEG_INFINITY);
+        if !(margin >= c.min_closure_margin) {
             return Err(FaultReason::OutsideWorkspace);
         }
         if (m.pose - input.desired_pose).xy().norm() > c.max_position_error {
             return Err(FaultReason::TrackingError);
         }
-        Ok(Some((*m, kin)))
+        Ok(Some((*m, kin, margin)))
     }
 
     fn check_command(&self, t: &Tensions<N>) -> Result<(), FaultReason> {

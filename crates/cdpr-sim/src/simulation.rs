@@ -74,6 +74,7 @@ pub struct Simulation<const N: usize> {
     applied: Option<Tensions<N>>,
     last_command: Option<(Tensions<N>, bool)>,
     output: ControlOutput,
+    model_is_plant: bool,
 }
 
 impl<const N: usize> Simulation<N> {
@@ -90,6 +91,7 @@ impl<const N: usize> Simulation<N> {
         settings: LoopSettings,
     ) -> Self {
         let d0 = trajectory.sample(0.0);
+        let model_is_plant = model == plant;
         let mut supervisor = supervisor;
         if let Some(s) = supervisor.as_mut() {
             s.start(0.0);
@@ -112,6 +114,7 @@ impl<const N: usize> Simulation<N> {
             applied: None,
             last_command: None,
             output: ControlOutput::default(),
+            model_is_plant,
         }
     }
 
@@ -143,6 +146,10 @@ impl<const N: usize> Simulation<N> {
         let measurement = self.faults.measure(&self.state);
         let step_error = |reason: String| SimError::Step { t, reason };
         let mut tensions = Tensions::<N>::zeros();
+        // the kinematics of the true pose, when the controller's already are (exact
+        // measurement of a robot whose model is exact): one evaluation fewer per period
+        let mut shared_kin = None;
+        let mut shared_margin = None;
         let mut saturated = false;
         let (state, tripped, rate_limited, controlled);
         match self.supervisor.as_mut() {
@@ -165,6 +172,7 @@ impl<const N: usize> Simulation<N> {
                     measured_tensions: sensed,
                     desired_pose: &desired.pose,
                 };
+                let (model_is_plant, truth_pose) = (self.model_is_plant, self.state.pose);
                 let report = sup.step(
                     &input,
                     |m: &Measurement, kin| {
@@ -180,6 +188,9 @@ impl<const N: usize> Simulation<N> {
                         )
                         .map_err(|_| FaultReason::TensionInfeasible)?;
                         saturated = sol.saturated;
+                        if model_is_plant && m.pose == truth_pose {
+                            shared_kin = Some(*kin);
+                        }
                         Ok(sol.tensions)
                     },
                     &mut tensions,
@@ -188,6 +199,7 @@ impl<const N: usize> Simulation<N> {
                 tripped = report.tripped;
                 rate_limited = report.rate_limited;
                 controlled = report.controlled;
+                shared_margin = report.closure_margin;
             }
             None => {
                 state = SupervisorState::Running;
@@ -252,10 +264,13 @@ impl<const N: usize> Simulation<N> {
             rate_limited,
             closure_margin: 0.0,
         };
-        let truth_kin = self
-            .plant
-            .kinematics(&self.state.pose)
-            .map_err(|e| step_error(e.to_string()))?;
+        let truth_kin = match shared_kin {
+            Some(k) => k,
+            None => self
+                .plant
+                .kinematics(&self.state.pose)
+                .map_err(|e| step_error(e.to_string()))?,
+        };
         let next = advance_from(
             &self.plant,
             &self.state,
@@ -273,7 +288,10 @@ impl<const N: usize> Simulation<N> {
         {
             return Err(step_error("the plant state became non-finite".into()));
         }
-        record.closure_margin = wrench_closure_margin(&truth_kin).unwrap_or(Real::NEG_INFINITY);
+        record.closure_margin = match (shared_margin, shared_kin.is_some()) {
+            (Some(m), true) => m,
+            _ => wrench_closure_margin(&truth_kin).unwrap_or(Real::NEG_INFINITY),
+        };
         self.state = next;
         self.applied = Some(applied);
         self.step += 1;
