@@ -265,7 +265,7 @@ impl<const N: usize> Supervisor<N> {
         model: CableRobot<N>,
     ) -> Result<Self, SupervisorConfigError> {
         config.validate()?;
-        let mid = 0.5 * (model.tension_min + model.tension_max);
+        let floor = model.tension_min;
         Ok(Self {
             config,
             model,
@@ -273,10 +273,10 @@ impl<const N: usize> Supervisor<N> {
             last_valid: None,
             missing: 0,
             last_output: None,
-            trip_tensions: Tensions::<N>::repeat(mid),
+            trip_tensions: Tensions::<N>::repeat(floor),
             trip_time: 0.0,
             hold_pose: Pose::zeros(),
-            hold_target: Tensions::<N>::repeat(mid),
+            hold_target: Tensions::<N>::repeat(floor),
             log: [None; MAX_TRANSITIONS],
             log_len: 0,
         })
@@ -354,12 +354,11 @@ impl<const N: usize> Supervisor<N> {
             match self.check(input) {
                 Err(reason) => self.trip(input, reason, &mut report),
                 Ok(None) => {
-                    // measurement missing but watchdog not expired: hold the last command
-                    if let Some(last) = self.last_output {
-                        *out = last;
-                    } else {
-                        self.trip(input, FaultReason::Watchdog, &mut report);
-                    }
+                    // measurement missing but watchdog not expired: hold the last command,
+                    // or the lowest tensions if there was none yet
+                    *out = self
+                        .last_output
+                        .unwrap_or(Tensions::<N>::repeat(self.model.tension_min));
                 }
                 Ok(Some((m, kin, margin))) => {
                     report.controlled = true;
@@ -475,8 +474,9 @@ impl<const N: usize> Supervisor<N> {
         report.tripped = Some(reason);
         self.record(input.time, SupervisorState::Holding, reason);
         self.trip_time = input.time;
-        let mid = Tensions::<N>::repeat(0.5 * (self.model.tension_min + self.model.tension_max));
-        self.trip_tensions = self.last_output.unwrap_or(mid);
+        // without a previous command the ramp starts from the lowest tensions
+        let floor = Tensions::<N>::repeat(self.model.tension_min);
+        self.trip_tensions = self.last_output.unwrap_or(floor);
         self.hold_pose = match (&self.last_valid, input.measurement) {
             (Some(v), _) => v.pose,
             (None, Some(m)) if m.pose.iter().all(|v| v.is_finite()) => m.pose,

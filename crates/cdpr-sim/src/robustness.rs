@@ -8,8 +8,8 @@ use crate::run::{RunOptions, RunSummary};
 use crate::{Scenario, SimError};
 use serde::Serialize;
 
-/// Largest last-cycle position error (m) that still counts as "tracked" (error bounded).
-pub const TRACKED_MAX_ERROR_M: f64 = 0.15;
+/// Last-cycle RMS position error (m) below which a tracked run is also inside the dead zone.
+pub const DEAD_ZONE_RMS_M: f64 = 0.05;
 
 /// One run of the study.
 #[derive(Clone, Debug)]
@@ -61,6 +61,16 @@ pub fn catalogue(base: &Scenario, t_fault: f64) -> Vec<FaultCase> {
                 f.noise_position = mm * 1e-3;
                 f.noise_angle = mm * 2e-3;
             },
+        ));
+    }
+    for mms in [1.0, 2.0, 5.0] {
+        v.push(case(
+            base,
+            "velocity_noise",
+            "faults.noise_velocity",
+            "mm/s",
+            mms,
+            |f| f.noise_velocity = mms * 1e-3,
         ));
     }
     for d in [5.0, 10.0, 20.0, 40.0] {
@@ -207,7 +217,8 @@ pub fn monte_carlo(base: &Scenario, trials: usize, seed: u64) -> Vec<FaultCase> 
 #[derive(Clone, Copy, Debug, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum Outcome {
-    /// Completed, error bounded, tensions in limits, pose in the workspace.
+    /// Completed, error bounded (below the supervisor's `max_position_error`), tensions in
+    /// limits, pose in the workspace.
     Tracked,
     /// The supervisor holds the limb.
     Held,
@@ -234,6 +245,8 @@ pub struct RobustnessRow {
     pub rms_error_m: f64,
     /// Last-cycle max position error (m).
     pub max_error_m: f64,
+    /// Largest position error over the whole run (m): what a time-bound fault did.
+    pub worst_error_m: f64,
     /// Last-cycle effort (N s).
     pub effort_n_s: f64,
     /// Least commanded tension over the run (N).
@@ -250,11 +263,13 @@ pub struct RobustnessRow {
     pub reason: String,
 }
 
-/// Judges one run.
+/// Judges one run: `limits` are `(tau_min, tau_max)` (N), `error_bound` the largest position
+/// error (m) that counts as bounded (the supervisor's `max_position_error`).
 pub fn judge(
     case: &FaultCase,
     result: &Result<RunSummary, SimError>,
     limits: (f64, f64),
+    error_bound: f64,
 ) -> RobustnessRow {
     let mut row = RobustnessRow {
         fault: case.fault.clone(),
@@ -265,6 +280,7 @@ pub fn judge(
         note: String::new(),
         rms_error_m: f64::NAN,
         max_error_m: f64::NAN,
+        worst_error_m: f64::NAN,
         effort_n_s: f64::NAN,
         min_tension_n: f64::NAN,
         max_tension_n: f64::NAN,
@@ -285,6 +301,11 @@ pub fn judge(
         row.max_error_m = c.max_position_error_m;
         row.effort_n_s = c.effort_integral;
     }
+    row.worst_error_m = s
+        .cycles
+        .iter()
+        .map(|c| c.max_position_error_m)
+        .fold(0.0, f64::max);
     row.min_tension_n = s
         .cycles
         .iter()
@@ -313,10 +334,10 @@ pub fn judge(
     } else if !s.complete {
         row.note = s.error.clone().unwrap_or_default();
         Outcome::Unsafe
-    } else if !finite || row.max_error_m > TRACKED_MAX_ERROR_M {
+    } else if !finite || row.worst_error_m > error_bound {
         row.note = format!(
-            "error not bounded: max {:.3} m > {TRACKED_MAX_ERROR_M} m without a hold",
-            row.max_error_m
+            "error not bounded: max {:.3} m > {error_bound} m without a hold",
+            row.worst_error_m
         );
         Outcome::Unsafe
     } else if !(row.min_closure_margin > 0.0) {
@@ -328,11 +349,12 @@ pub fn judge(
     row
 }
 
-/// Runs every case in parallel and judges it. `limits` are `(tau_min, tau_max)` (N).
+/// Runs every case in parallel and judges it (see [`judge`]).
 pub fn evaluate(
     cases: &[FaultCase],
     options: &RunOptions,
     limits: (f64, f64),
+    error_bound: f64,
     done: &(dyn Fn() + Sync),
 ) -> Vec<RobustnessRow> {
     let scenarios: Vec<Scenario> = cases.iter().map(|c| c.scenario.clone()).collect();
@@ -340,6 +362,6 @@ pub fn evaluate(
     cases
         .iter()
         .zip(&results)
-        .map(|(c, r)| judge(c, r, limits))
+        .map(|(c, r)| judge(c, r, limits, error_bound))
         .collect()
 }

@@ -261,6 +261,7 @@ fn run_with<const N: usize>(
         .restore(&ControllerState {
             weights: w0,
             previous_error_rate: None,
+            filtered_error_accel: Default::default(),
         })
         .map_err(|e| SimError::Weights(format!("initial weights: {e}")))?;
     let faults = &scenario.faults;

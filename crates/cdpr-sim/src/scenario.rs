@@ -156,6 +156,9 @@ pub struct ControllerSection {
     pub w_max: Real,
     /// Projection boundary layer `epsilon` in (0, 1]. Default 0.1.
     pub epsilon: Real,
+    /// Low-pass time constant (s) on the network's `e_ddot` input; 0 = raw backward
+    /// difference (default, the spec's). A few ms help against velocity noise.
+    pub accel_filter_time: Real,
     /// Initial weights: `"zero"` (default), a path to a `weights.csv` of an earlier run
     /// (relative to the scenario file), or `"scenario:NAME"` to first run scenario NAME
     /// (built-in or file) and start from its final weights.
@@ -179,6 +182,7 @@ impl Default for ControllerSection {
             width: c.widths[0],
             w_max: c.w_max,
             epsilon: c.epsilon,
+            accel_filter_time: c.accel_filter_time,
             initial_weights: "zero".into(),
         }
     }
@@ -206,6 +210,7 @@ impl ControllerSection {
             widths,
             w_max: self.w_max,
             epsilon: self.epsilon,
+            accel_filter_time: self.accel_filter_time,
         }
     }
 }

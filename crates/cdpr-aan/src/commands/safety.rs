@@ -5,7 +5,7 @@ use crate::plot::Chart;
 use anyhow::{Result, bail};
 use cdpr_sim::Scenario;
 use cdpr_sim::robustness::{
-    FaultCase, Outcome, RobustnessRow, TRACKED_MAX_ERROR_M, catalogue, evaluate, monte_carlo,
+    DEAD_ZONE_RMS_M, FaultCase, Outcome, RobustnessRow, catalogue, evaluate, monte_carlo,
 };
 use cdpr_sim::run::{RunOptions, initial_weights, robot_file};
 use clap::Args;
@@ -60,7 +60,8 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
     cases.extend(monte_carlo(&base, args.trials, args.seed));
     let started = std::time::Instant::now();
     let bar = progress(cases.len() as u64, "robustness");
-    let rows = evaluate(&cases, &options, limits, &|| bar.inc(1));
+    let bound = base.supervisor.max_position_error;
+    let rows = evaluate(&cases, &options, limits, bound, &|| bar.inc(1));
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     write_atomic(&out.join("robustness.csv"), csv(&rows).as_bytes())?;
@@ -87,12 +88,12 @@ fn outcome_name(o: Outcome) -> &'static str {
 
 fn csv(rows: &[RobustnessRow]) -> String {
     let mut s = String::from(
-        "fault,parameter,size,unit,outcome,rms_error_m,max_error_m,effort_n_s,min_tension_n,max_tension_n,min_closure_margin,supervisor,tripped_at_s,reason,note\n",
+        "fault,parameter,size,unit,outcome,rms_error_m,max_error_m,worst_error_m,effort_n_s,min_tension_n,max_tension_n,min_closure_margin,supervisor,tripped_at_s,reason,note\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
             r.fault,
             r.parameter,
             r.size,
@@ -100,6 +101,7 @@ fn csv(rows: &[RobustnessRow]) -> String {
             outcome_name(r.outcome),
             r.rms_error_m,
             r.max_error_m,
+            r.worst_error_m,
             r.effort_n_s,
             r.min_tension_n,
             r.max_tension_n,
@@ -114,26 +116,31 @@ fn csv(rows: &[RobustnessRow]) -> String {
 }
 
 fn summary_table(rows: &[RobustnessRow]) -> String {
-    let mut by: BTreeMap<&str, [usize; 3]> = BTreeMap::new();
+    // per fault: tracked, of which in the dead zone, held, unsafe
+    let mut by: BTreeMap<&str, [usize; 4]> = BTreeMap::new();
     for r in rows {
         let e = by.entry(r.fault.as_str()).or_default();
-        e[match r.outcome {
-            Outcome::Tracked => 0,
-            Outcome::Held => 1,
-            Outcome::Unsafe => 2,
-        }] += 1;
+        match r.outcome {
+            Outcome::Tracked => {
+                e[0] += 1;
+                e[1] += (r.rms_error_m < DEAD_ZONE_RMS_M) as usize;
+            }
+            Outcome::Held => e[2] += 1,
+            Outcome::Unsafe => e[3] += 1,
+        }
     }
     let mut s = String::from(
-        "| fault | runs | tracked | held by supervisor | unsafe |\n|---|---|---|---|---|\n",
+        "| fault | runs | tracked | of which in dead zone | held by supervisor | unsafe |\n|---|---|---|---|---|---|\n",
     );
     for (f, c) in by {
         let _ = writeln!(
             s,
-            "| {f} | {} | {} | {} | {} |",
-            c.iter().sum::<usize>(),
+            "| {f} | {} | {} | {} | {} | {} |",
+            c[0] + c[2] + c[3],
             c[0],
             c[1],
-            c[2]
+            c[2],
+            c[3]
         );
     }
     s
@@ -200,36 +207,46 @@ fn markdown(
         args.seed,
         rows.len()
     );
+    let bound = base.supervisor.max_position_error;
     let _ = writeln!(
         s,
-        "Time-bound faults start at t = {} s. A run is **tracked** when it completes with the last-cycle",
+        "Time-bound faults start at t = {} s. A run is **tracked** when it completes with its position",
         args.fault_time
     );
     let _ = writeln!(
         s,
-        "position error below {TRACKED_MAX_ERROR_M} m, every commanded tension inside its limits and the body inside the"
+        "error bounded (below the supervisor's limit, {bound} m), every commanded tension inside its limits and"
     );
     let _ = writeln!(
         s,
-        "wrench-closure workspace; **held** when the supervisor tripped and holds the limb; otherwise **unsafe**.\n"
+        "the body inside the wrench-closure workspace; **held** when the supervisor tripped and holds the limb;"
+    );
+    let _ = writeln!(
+        s,
+        "otherwise **unsafe** (a NaN, a tension outside its limits, or a pose outside the workspace without a"
+    );
+    let _ = writeln!(
+        s,
+        "hold). \"In dead zone\" counts tracked runs whose last-cycle RMS error is below {DEAD_ZONE_RMS_M} m.\n"
     );
     let _ = writeln!(s, "## Outcomes\n");
     s.push_str(&summary_table(rows));
     let _ = writeln!(s, "\n## Single faults\n");
     let _ = writeln!(
         s,
-        "| fault | size | outcome | RMS e (m) | max e (m) | effort (N s) | tension range (N) | supervisor | tripped at (s) | reason |\n|---|---|---|---|---|---|---|---|---|---|"
+        "| fault | size | outcome | last-cycle RMS e (m) | last-cycle max e (m) | worst e over run (m) | last-cycle effort (N s) | tension range (N) | supervisor | tripped at (s) | reason |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows.iter().filter(|r| r.fault != "monte_carlo") {
         let _ = writeln!(
             s,
-            "| {} | {} {} | {} | {:.4} | {:.4} | {:.2} | {:.1} to {:.1} | {} | {} | {} |",
+            "| {} | {} {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {:.1} to {:.1} | {} | {} | {} |",
             r.fault,
             r.size,
             r.unit,
             outcome_name(r.outcome),
             r.rms_error_m,
             r.max_error_m,
+            r.worst_error_m,
             r.effort_n_s,
             r.min_tension_n,
             r.max_tension_n,

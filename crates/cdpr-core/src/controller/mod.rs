@@ -69,6 +69,10 @@ pub struct ControllerConfig {
     pub w_max: Real,
     /// Projection boundary-layer width `epsilon` in (0, 1]. Default 0.1.
     pub epsilon: Real,
+    /// Time constant (s) of a first-order low-pass filter on the backward-difference
+    /// `e_ddot` fed to the network; 0 (default, the spec's choice) feeds it raw. A real
+    /// robot with velocity noise wants a few ms: the difference amplifies noise by `1/dt`.
+    pub accel_filter_time: Real,
 }
 
 impl Default for ControllerConfig {
@@ -92,6 +96,7 @@ impl ControllerConfig {
             widths: vec![50.0; 9],
             w_max: 150.0,
             epsilon: 0.1,
+            accel_filter_time: 0.0,
         }
     }
 
@@ -149,6 +154,13 @@ impl ControllerConfig {
             positive("widths", p)?;
         }
         positive("w_max", self.w_max)?;
+        if !(self.accel_filter_time.is_finite() && self.accel_filter_time >= 0.0) {
+            return Err(ConfigError {
+                field: "accel_filter_time",
+                value: self.accel_filter_time,
+                expected: "a finite time >= 0 s",
+            });
+        }
         if !(self.epsilon > 0.0 && self.epsilon <= 1.0) {
             return Err(ConfigError {
                 field: "epsilon",
@@ -249,7 +261,8 @@ pub struct ControlOutput {
     pub error: Pose,
     /// `e_dot` (m/s, m/s, rad/s).
     pub error_rate: Twist,
-    /// `e_ddot` by backward difference (m/s^2, m/s^2, rad/s^2; 0 at the first step).
+    /// `e_ddot` fed to the network: backward difference, low-pass filtered when
+    /// `accel_filter_time > 0` (m/s^2, m/s^2, rad/s^2; 0 at the first step).
     pub error_accel: Twist,
     /// `r = e_dot + eta e` (m/s, m/s, rad/s), eq. (3).
     pub filtered_error: Twist,
@@ -267,6 +280,8 @@ pub struct ControllerState {
     pub weights: Vec<Wrench>,
     /// `e_dot` of the previous step, for the backward difference of `e_ddot`.
     pub previous_error_rate: Option<Twist>,
+    /// The low-pass filtered `e_ddot` (used when `accel_filter_time > 0`).
+    pub filtered_error_accel: Twist,
 }
 
 /// The controller of eqs. (10)/(23) with the adaptive network of eqs. (7), (12).
@@ -279,6 +294,7 @@ pub struct Controller {
     network: RbfNetwork,
     update: Vec<Wrench>,
     previous_error_rate: Option<Twist>,
+    filtered_error_accel: Twist,
 }
 
 impl Controller {
@@ -292,6 +308,7 @@ impl Controller {
             network,
             update,
             previous_error_rate: None,
+            filtered_error_accel: Twist::zeros(),
         })
     }
 
@@ -315,6 +332,7 @@ impl Controller {
         ControllerState {
             weights: self.network.weights.clone(),
             previous_error_rate: self.previous_error_rate,
+            filtered_error_accel: self.filtered_error_accel,
         }
     }
 
@@ -323,6 +341,7 @@ impl Controller {
         into.weights.clear();
         into.weights.extend_from_slice(&self.network.weights);
         into.previous_error_rate = self.previous_error_rate;
+        into.filtered_error_accel = self.filtered_error_accel;
     }
 
     /// Restores a saved state; its weights must fit the network and be finite.
@@ -344,6 +363,7 @@ impl Controller {
         }
         self.network.weights.copy_from_slice(&state.weights);
         self.previous_error_rate = state.previous_error_rate;
+        self.filtered_error_accel = state.filtered_error_accel;
         self.clip_weights();
         Ok(())
     }
@@ -351,6 +371,7 @@ impl Controller {
     /// Forgets the previous step (next `e_ddot` is 0) and keeps the weights.
     pub fn reset_history(&mut self) {
         self.previous_error_rate = None;
+        self.filtered_error_accel = Twist::zeros();
     }
 
     /// The a priori bound of Remark 5: the largest `|tau0_i|` the AAN law can ever command,
@@ -395,9 +416,16 @@ impl Controller {
         let c = &self.config;
         let e = measured.pose - desired.pose;
         let e_dot = measured.velocity - desired.velocity;
-        let e_ddot = match self.previous_error_rate {
+        let raw_e_ddot = match self.previous_error_rate {
             Some(prev) => (e_dot - prev) / dt,
             None => Vector3::zeros(),
+        };
+        // optional first-order low-pass (time constant accel_filter_time), off by default
+        let e_ddot = if c.accel_filter_time > 0.0 {
+            self.filtered_error_accel
+                + (raw_e_ddot - self.filtered_error_accel) * (dt / (c.accel_filter_time + dt))
+        } else {
+            raw_e_ddot
         };
         let r = e_dot + e * c.eta;
         if !finite(&e) || !finite(&e_dot) || !finite(&e_ddot) || !finite(&r) {
@@ -433,6 +461,7 @@ impl Controller {
         }
         let weight_norm = w_sq.sqrt();
         self.previous_error_rate = Some(e_dot);
+        self.filtered_error_accel = e_ddot;
         *out = ControlOutput {
             tau0,
             f_hat,

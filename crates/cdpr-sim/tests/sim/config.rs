@@ -63,6 +63,10 @@ fn validation_names_the_field() {
         ("[controller]\nrho = -0.5\n", "controller.rho"),
         ("[controller]\nneurons = 0\n", "controller.neurons"),
         ("[controller]\nw_max = 0.0\n", "controller.w_max"),
+        (
+            "[controller]\naccel_filter_time = -0.01\n",
+            "controller.accel_filter_time",
+        ),
         ("cycles = 0\n", "cycles"),
         ("[trajectory]\nkind = \"csv\"\n", "trajectory.path"),
         (

@@ -187,3 +187,20 @@ proptest! {
         }
     }
 }
+
+/// Finding of the robustness study: velocity noise of 5 mm/s, amplified 1000 times by the
+/// backward difference that makes e_ddot, stops the network learning gravity in sim1 (the
+/// limb stays about 0.2 m low); a 5 ms low-pass on e_ddot (`accel_filter_time`) restores it.
+#[test]
+fn velocity_noise_needs_the_acceleration_filter() {
+    let noisy = |filter: f64| {
+        sim1_with(20, |s| {
+            s.faults.noise_velocity = 5e-3;
+            s.controller.accel_filter_time = filter;
+        })
+    };
+    let raw = run(&noisy(0.0), &RunOptions::default(), &mut ()).unwrap();
+    let filtered = run(&noisy(0.005), &RunOptions::default(), &mut ()).unwrap();
+    assert!(raw.last_cycle().unwrap().rms_position_error_m > 0.1);
+    assert!(filtered.last_cycle().unwrap().rms_position_error_m < 0.05);
+}
