@@ -86,7 +86,7 @@ impl RobotFile {
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let text = std::fs::read_to_string(path).map_err(|e| SimError::File {
             path: path.display().to_string(),
-            message: e.to_string(),
+            message: format!("cannot read the robot file: {e}"),
         })?;
         Self::from_toml(&text, &path.display().to_string())
     }

@@ -287,6 +287,12 @@ fn run_with<const N: usize>(
     };
     let period = trajectory.period();
     let cycles = options.cycles.unwrap_or(scenario.cycles);
+    if cycles == 0 {
+        return Err(SimError::Config {
+            field: "cycles".into(),
+            message: "0 is invalid: expected at least 1 gait cycle".into(),
+        });
+    }
     let total = (cycles as Real * period / s.dt).round() as u64;
     let subject = scenario.subject.subject();
     let mut sim = Simulation::new(

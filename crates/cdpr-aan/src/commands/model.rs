@@ -90,14 +90,23 @@ fn fmt_vec(v: &[f64]) -> String {
 pub fn kinematics(args: KinematicsArgs) -> Result<()> {
     let file = load_robot(&args.robot)?;
     let q = Pose::from(parse_triple(&args.pose, "--pose")?);
-    Ok(with_cables!(file.cables.len(), N => kinematics_n::<N>(&file.build::<N>()?, &q, args.json))?)
+    let closure = with_cables!(file.cables.len(), N => kinematics_n::<N>(&file.build::<N>()?, &q, args.json))?;
+    if !closure {
+        bail!(
+            "pose ({}, {}, {}) is outside the wrench-closure workspace: the cables cannot balance every wrench there",
+            q.x,
+            q.y,
+            q.z
+        );
+    }
+    Ok(())
 }
 
 fn kinematics_n<const N: usize>(
     robot: &CableRobot<N>,
     q: &Pose,
     json: bool,
-) -> Result<(), cdpr_sim::SimError> {
+) -> Result<bool, cdpr_sim::SimError> {
     let kin = robot.kinematics(q)?;
     let closure = is_wrench_closure(&kin);
     let null = null_vector(&kin);
@@ -148,7 +157,7 @@ fn kinematics_n<const N: usize>(
                 .unwrap_or_default()
         );
     }
-    Ok(())
+    Ok(closure)
 }
 
 /// `cdpr-aan tensions`.

@@ -153,8 +153,13 @@ fn forgetting_factor_decays_weights_by_exact_factor() {
         .sum::<f64>()
         .sqrt()
         * (-0.1 * 12.0 * 3.0f64).exp();
+    // (1 - h)^n = exp(-n h) (1 - n h^2 / 2 + ...) with h = dt rho Gamma: first order in dt
+    let h = dt * 0.1 * 12.0;
+    let rel = (continuous - c.weight_norm()) / continuous;
+    let predicted = 3000.0 * h * h / 2.0;
     assert!(
-        (c.weight_norm() - continuous).abs() / continuous < 3.0 * 1.2e-3 * 0.5 * 1.2 * 3.0 + 1e-3
+        (rel - predicted).abs() < 0.05 * predicted,
+        "relative gap {rel} vs {predicted}"
     );
 }
 
