@@ -16,6 +16,31 @@ fn register_font() {
     });
 }
 
+/// Something drawable on any plotters backend, saved as PNG and SVG by [`save_figure`].
+trait Figure {
+    /// Pixel size of the image.
+    fn size(&self) -> (u32, u32);
+    /// Draws onto `root`.
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static;
+}
+
+/// Writes `<stem>.png` and `<stem>.svg` of `figure` in `dir`.
+fn save_figure(figure: &impl Figure, dir: &Path, stem: &str) -> Result<()> {
+    register_font();
+    let png = dir.join(format!("{stem}.png"));
+    let svg = dir.join(format!("{stem}.svg"));
+    let size = figure.size();
+    figure
+        .draw(BitMapBackend::new(&png, size).into_drawing_area())
+        .with_context(|| format!("drawing {}", png.display()))?;
+    figure
+        .draw(SVGBackend::new(&svg, size).into_drawing_area())
+        .with_context(|| format!("drawing {}", svg.display()))?;
+    Ok(())
+}
+
 /// One line of a chart.
 pub struct Series {
     /// Legend text.
@@ -120,6 +145,12 @@ impl Chart {
         }
         (xr, yr)
     }
+}
+
+impl Figure for Chart {
+    fn size(&self) -> (u32, u32) {
+        SIZE
+    }
 
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
     where
@@ -172,17 +203,12 @@ impl Chart {
         root.present().map_err(err)?;
         Ok(())
     }
+}
 
+impl Chart {
     /// Writes `<stem>.png` and `<stem>.svg` in `dir`.
     pub fn save(&self, dir: &Path, stem: &str) -> Result<()> {
-        register_font();
-        let png = dir.join(format!("{stem}.png"));
-        let svg = dir.join(format!("{stem}.svg"));
-        self.draw(BitMapBackend::new(&png, SIZE).into_drawing_area())
-            .with_context(|| format!("drawing {}", png.display()))?;
-        self.draw(SVGBackend::new(&svg, SIZE).into_drawing_area())
-            .with_context(|| format!("drawing {}", svg.display()))?;
-        Ok(())
+        save_figure(self, dir, stem)
     }
 }
 
@@ -227,7 +253,15 @@ pub struct HeatMap {
     pub paths: Vec<Series>,
 }
 
-impl HeatMap {
+impl Figure for HeatMap {
+    fn size(&self) -> (u32, u32) {
+        let w = (self.xs[self.xs.len() - 1] - self.xs[0]).abs().max(1e-9);
+        let h = (self.ys[self.ys.len() - 1] - self.ys[0]).abs().max(1e-9);
+        let height = 760u32;
+        let width = ((height - 110) as f64 * w / h) as u32 + 110;
+        (width.clamp(400, 1600), height)
+    }
+
     fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
     where
         DB::ErrorType: 'static,
@@ -301,20 +335,11 @@ impl HeatMap {
         root.present().map_err(err)?;
         Ok(())
     }
+}
 
+impl HeatMap {
     /// Writes `<stem>.png` and `<stem>.svg` in `dir`.
     pub fn save(&self, dir: &Path, stem: &str) -> Result<()> {
-        register_font();
-        let png = dir.join(format!("{stem}.png"));
-        let svg = dir.join(format!("{stem}.svg"));
-        let w = (self.xs[self.xs.len() - 1] - self.xs[0]).abs().max(1e-9);
-        let h = (self.ys[self.ys.len() - 1] - self.ys[0]).abs().max(1e-9);
-        let height = 760u32;
-        let width = ((height - 110) as f64 * w / h) as u32 + 110;
-        self.draw(BitMapBackend::new(&png, (width.clamp(400, 1600), height)).into_drawing_area())
-            .with_context(|| format!("drawing {}", png.display()))?;
-        self.draw(SVGBackend::new(&svg, (width.clamp(400, 1600), height)).into_drawing_area())
-            .with_context(|| format!("drawing {}", svg.display()))?;
-        Ok(())
+        save_figure(self, dir, stem)
     }
 }

@@ -268,16 +268,25 @@ pub fn distribute<const N: usize>(
     }
 }
 
+/// The two terms of eq. (9) for 4 cables: the particular solution `p` and the null vector `n`.
+fn eq9_terms<const N: usize>(
+    kin: &Kinematics<N>,
+    tau0: &Wrench,
+) -> Result<(Tensions<N>, Tensions<N>), TensionError> {
+    let p = particular_solution(kin, tau0)?;
+    let n = null_vector(kin).ok_or(TensionError::Singular {
+        pose: pose_array(kin),
+    })?;
+    Ok((p, n))
+}
+
 fn paper<const N: usize>(
     kin: &Kinematics<N>,
     tau0: &Wrench,
     tension_min: Real,
     tension_max: Real,
 ) -> Result<TensionSolution<N>, TensionError> {
-    let p = particular_solution(kin, tau0)?;
-    let n = null_vector(kin).ok_or(TensionError::Singular {
-        pose: pose_array(kin),
-    })?;
+    let (p, n) = eq9_terms(kin, tau0)?;
     let mut alpha = Real::NEG_INFINITY;
     for i in 0..N {
         if !(n[i] > 0.0) {
@@ -312,10 +321,7 @@ fn bounded4<const N: usize>(
     tension_min: Real,
     tension_max: Real,
 ) -> Result<TensionSolution<N>, TensionError> {
-    let p = particular_solution(kin, tau0)?;
-    let n = null_vector(kin).ok_or(TensionError::Singular {
-        pose: pose_array(kin),
-    })?;
+    let (p, n) = eq9_terms(kin, tau0)?;
     // Interval [lo, hi] of alpha with tau_min <= p_i + alpha n_i <= tau_max for every i.
     let (mut lo, mut lo_by) = (Real::NEG_INFINITY, (0, Bound::Min));
     let (mut hi, mut hi_by) = (Real::INFINITY, (0, Bound::Max));

@@ -8,7 +8,7 @@ use cdpr_core::supervisor::Supervisor;
 use cdpr_core::tension::TensionMethod;
 use cdpr_sim::faults::FaultInjector;
 use cdpr_sim::simulation::{LoopSettings, Simulation};
-use cdpr_sim::{RunOptions, Scenario, run};
+use cdpr_sim::{RunOptions, Scenario};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
@@ -49,21 +49,7 @@ fn gait_cycle(c: &mut Criterion) {
     });
     g.sample_size(10);
     g.bench_function("reproduce_summary_only", |b| {
-        b.iter(|| {
-            let s1 = run(
-                &Scenario::builtin("sim1").unwrap(),
-                &RunOptions::default(),
-                &mut (),
-            )
-            .unwrap();
-            let from = RunOptions {
-                cycles: None,
-                initial_weights: Some(s1.final_weights),
-            };
-            let s2 = run(&Scenario::builtin("sim2").unwrap(), &from, &mut ()).unwrap();
-            let s3 = run(&Scenario::builtin("sim3").unwrap(), &from, &mut ()).unwrap();
-            black_box((s2.cycles.len(), s3.cycles.len()))
-        })
+        b.iter(|| black_box(cdpr_sim::run::run_paper().unwrap()[2].cycles.len()))
     });
     let batch: Vec<Scenario> = (1..=8)
         .map(|seed| {

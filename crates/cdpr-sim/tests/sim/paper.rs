@@ -7,21 +7,7 @@ use std::sync::OnceLock;
 /// sim1, sim2 and sim3 (from sim1's final weights), run once for all tests here.
 fn runs() -> &'static [RunSummary; 3] {
     static RUNS: OnceLock<[RunSummary; 3]> = OnceLock::new();
-    RUNS.get_or_init(|| {
-        let s1 = run(
-            &Scenario::builtin("sim1").unwrap(),
-            &RunOptions::default(),
-            &mut (),
-        )
-        .unwrap();
-        let from = RunOptions {
-            cycles: None,
-            initial_weights: Some(s1.final_weights.clone()),
-        };
-        let s2 = run(&Scenario::builtin("sim2").unwrap(), &from, &mut ()).unwrap();
-        let s3 = run(&Scenario::builtin("sim3").unwrap(), &from, &mut ()).unwrap();
-        [s1, s2, s3]
-    })
+    RUNS.get_or_init(|| cdpr_sim::run::run_paper().unwrap())
 }
 
 /// Fig. 5-6: after learning, the error stays inside the dead zone (about 0.05 m).
