@@ -37,7 +37,7 @@ pub fn run_figures(dir: &Path, name: &str, rec: &Recorder) -> Result<()> {
     .line("|e|", cycle.iter().map(|k| (tc(k), k.e_norm)).collect())
     .line("|r|", cycle.iter().map(|k| (tc(k), k.r_norm)).collect())
     .save(dir, "errors")?;
-    let cables = cycle.first().map(|k| k.tensions.len()).unwrap_or(0);
+    let cables = cycle.first().map(|k| k.cables).unwrap_or(0);
     let mut tensions = Chart::new(
         &format!("{name}: cable tensions (last cycle)"),
         "time in cycle (s)",

@@ -4,6 +4,7 @@
 use anyhow::{Context, Result};
 use cdpr_sim::SimError;
 use cdpr_sim::metrics::CycleMetrics;
+use cdpr_sim::robot_file::MAX_CABLES;
 use cdpr_sim::run::{Observer, RunInfo, SampleView};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::fs::File;
@@ -45,7 +46,7 @@ pub fn progress(len: u64, what: &str) -> ProgressBar {
 }
 
 /// One sample kept for figures.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Kept {
     /// Time (s).
     pub t: f64,
@@ -60,7 +61,9 @@ pub struct Kept {
     /// `|tau0|` (N).
     pub tau0_norm: f64,
     /// Tensions (N).
-    pub tensions: Vec<f64>,
+    pub tensions: [f64; MAX_CABLES],
+    /// Number of cables in `tensions`.
+    pub cables: usize,
     /// `f_hat` (N, N, N m).
     pub f_hat: [f64; 3],
     /// `|W|_F`.
@@ -207,12 +210,13 @@ impl Observer for Recorder {
             e_norm: (p - d).norm(),
             r_norm: c.filtered_error.norm(),
             tau0_norm: c.tau0.norm(),
-            tensions: s.tensions.to_vec(),
+            tensions: core::array::from_fn(|i| s.tensions.get(i).copied().unwrap_or(f64::NAN)),
+            cables: s.tensions.len(),
             f_hat: c.f_hat.into(),
             w_norm: c.weight_norm,
         };
         if self.count % self.stride == 0 {
-            self.decimated.push(kept.clone());
+            self.decimated.push(kept);
         }
         self.last_cycle.push(kept);
         self.count += 1;
