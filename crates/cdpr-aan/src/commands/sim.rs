@@ -146,6 +146,9 @@ fn parse_seeds(s: &str) -> Result<std::ops::RangeInclusive<u64>> {
 
 /// `cdpr-aan simulate ...`.
 pub fn simulate(args: SimulateArgs) -> Result<()> {
+    if args.cycles == Some(0) {
+        bail!("--cycles 0 is invalid: expected at least 1 gait cycle");
+    }
     let mut runs: Vec<Scenario> = Vec::new();
     for name in &args.scenarios {
         let s = Scenario::resolve(name)?;
