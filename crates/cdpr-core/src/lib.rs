@@ -27,6 +27,8 @@
 //! assert!((kin.cable_wrench(&sol.tensions) - robot.gravity_wrench()).norm() < 1e-9);
 //! ```
 
+pub mod closure;
+pub mod control_loop;
 pub mod controller;
 pub mod math;
 pub mod robot;
@@ -36,7 +38,7 @@ pub mod tension;
 use thiserror::Error;
 
 /// A robot description that is not physical.
-#[derive(Clone, Debug, Error, PartialEq)]
+#[derive(Clone, Copy, Debug, Error, PartialEq)]
 pub enum ModelError {
     /// The robot needs at least 4 cables to control x, y and phi with positive tensions.
     #[error("a planar robot needs at least 4 cables, this one has {0}")]
@@ -78,16 +80,20 @@ pub enum ModelError {
 /// The names most users need.
 pub mod prelude {
     pub use crate::ModelError;
+    pub use crate::closure::{CableSet, TensionFactor, tension_factor};
+    pub use crate::control_loop::{
+        ControlLoop, LoopConfig, PeriodError, PeriodInput, PeriodOutput, PeriodReport,
+        TimedMeasurement,
+    };
     pub use crate::controller::{
         ControlLaw, ControlOutput, Controller, ControllerConfig, ControllerState, DesiredState,
         Measurement,
     };
     pub use crate::math::*;
     pub use crate::robot::{Cable, CableRobot, Kinematics};
-    pub use crate::supervisor::{
-        FaultReason, Supervisor, SupervisorConfig, SupervisorInput, SupervisorState,
-    };
+    pub use crate::supervisor::{FaultReason, Supervisor, SupervisorConfig, SupervisorState};
     pub use crate::tension::{
-        TensionMethod, TensionSolution, distribute, is_wrench_closure, null_vector,
+        TensionMethod, TensionSolution, distribute, distribute_excluding, is_wrench_closure,
+        null_vector,
     };
 }

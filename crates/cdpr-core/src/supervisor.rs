@@ -1,31 +1,51 @@
-//! The supervisor: runs every control period between the controller and the motors, and
-//! moves the robot to a safe hold on any single fault it detects.
+//! The supervisor: the checks that stand between the controller and the motors, and the
+//! safe hold it moves the robot to on a fault. It is run by [`crate::control_loop::ControlLoop`]
+//! every control period; it is a software layer, **not a certified safety function**: a
+//! robot with a person in it needs a hardware emergency stop and brakes as well.
 //!
-//! Checks, in order, each with a limit in [`SupervisorConfig`]:
+//! Checks while running, in order, each with a limit in [`SupervisorConfig`]:
 //!
-//! 1. a measurement arrived (watchdog: at most `watchdog_periods` missing in a row);
-//! 2. it is finite and plausible: no pose jump larger than `max_speed dt + jump_allowance`;
-//! 3. end-effector speed within `max_speed` and `max_angular_speed`;
-//! 4. measured cable tensions (load cells or motor current, when available) above
-//!    `slack_tension` (a snapped or slack cable) and below `tau_max + tension_tolerance`,
-//!    and within `tension_tolerance` of what was commanded one period before (a weak motor);
-//! 5. the pose inside the wrench-closure workspace with margin `min_closure_margin`
-//!    (smallest null-vector entry over the largest);
+//! 1. a fresh measurement arrived: one older than `max_measurement_age`, or stamped before
+//!    the last one, counts as missing; the watchdog trips when no fresh measurement has
+//!    arrived for more than `watchdog_periods` control periods (elapsed time, not a count);
+//! 2. it is finite and plausible: the pose moved at most `max_speed * elapsed +
+//!    jump_allowance` (and `max_angular_speed * elapsed + jump_allowance` in phi), where
+//!    `elapsed` is the time between the two measurements' times of validity, so a gap of
+//!    lost samples widens the allowance as it should;
+//! 3. body speed within `max_speed` and `max_angular_speed`;
+//! 4. measured cable tensions (load cells or motor current, when available): one below
+//!    `slack_tension` is a **lost cable** (snapped or slack); one above
+//!    `tau_max + tension_tolerance` is out of range; one further than `tension_tolerance`
+//!    from what was commanded one period before is a motor that cannot deliver;
+//! 5. the pose inside the wrench-closure workspace of the remaining cables with tension
+//!    factor at least `min_closure_margin` (see [`crate::closure`]);
 //! 6. position tracking error below `max_position_error`;
 //! 7. the controller and tension distribution succeeded and the tensions are inside the
 //!    limits; then the tension rate is limited to `max_tension_rate` (reported, not a fault).
 //!
-//! States: [`SupervisorState::Ready`] (before [`Supervisor::start`]),
-//! [`SupervisorState::Running`], and [`SupervisorState::Holding`], latched until
-//! [`Supervisor::reset`]. Holding ramps the tensions linearly, within `hold_ramp_time`, from
-//! those at the trip to a hold of the last valid pose: `tau0 = -G + K_hold (q - q_hold) +
-//! D_hold q_dot` (gravity plus a stiff servo to the pose), distributed by the bounded method.
+//! States ([`SupervisorState`]):
+//! - `Ready` (before `start`): holds the body where it was first measured (gravity plus a
+//!   stiff servo to that pose), never toward an arbitrary pose. Before any measurement it
+//!   sends the lowest tensions.
+//! - `Running`: the controller's tensions pass through the checks. Cables named in
+//!   [`Supervisor::failed_cables`] are left out of the allocation (degraded operation).
+//! - `Degraded`: a cable was lost and the remaining cables can still hold the body: they
+//!   hold it, the lost cable excluded. An operator may `resume` into degraded operation.
+//!   Should the hold become infeasible later, the state moves on to `Holding`.
+//! - `Holding`: any other fault (or a lost cable the remaining cables cannot survive):
+//!   ramp, within `hold_ramp_time`, from the tensions at the trip to the hold of the last
+//!   valid pose, `tau0 = -G + K_hold (q - q_hold) + D_hold q_dot + I_hold int (q - q_hold) dt`,
+//!   by the bounded method.
+//!   When no admissible hold exists the report says so ([`SupervisorReport::hold_feasible`]).
+//!
+//! `Degraded` and `Holding` are latched until [`Supervisor::resume`] or [`Supervisor::reset`].
 //! Every transition is recorded with its time and reason. Allocation-free.
 
+use crate::closure::{CableSet, TensionFactor};
 use crate::controller::Measurement;
-use crate::math::{Pose, Real, Tensions, Vector3, Wrench};
+use crate::math::{Pose, Real, Tensions, Twist, Vector3, Wrench};
 use crate::robot::{CableRobot, Kinematics};
-use crate::tension::{TensionMethod, distribute, wrench_closure_margin};
+use crate::tension::{TensionMethod, distribute_excluding};
 use thiserror::Error;
 
 /// Limits of the supervisor (SI units).
@@ -35,30 +55,39 @@ pub struct SupervisorConfig {
     pub max_speed: Real,
     /// Largest angular speed (rad/s). Default 8.
     pub max_angular_speed: Real,
-    /// Noise allowance on top of `max_speed dt` for a pose jump between samples (m, and
-    /// rad for phi). Default 0.02.
+    /// Noise allowance on top of `max_speed * elapsed` for a pose jump between samples (m,
+    /// and rad for phi). Default 0.02.
     pub jump_allowance: Real,
-    /// Smallest wrench-closure margin (null-vector min / max). Default 0.02.
+    /// Smallest tension factor of the measured pose ([`crate::closure`]). Default 0.02.
     pub min_closure_margin: Real,
     /// Largest position tracking error `|e_p|` (m). Default 0.4.
     pub max_position_error: Real,
     /// Tolerance on measured tensions (N): widening of the limits and allowed difference from
     /// the previous command. Default 15.
     pub tension_tolerance: Real,
-    /// A measured tension below this is a slack or snapped cable (N). Default 2.5 (half the
-    /// paper's `tau_min`).
+    /// A measured tension below this is a lost (slack or snapped) cable (N). Default 2.5
+    /// (half the paper's `tau_min`).
     pub slack_tension: Real,
     /// Largest tension rate `|d tau / dt|` (N/s); faster changes are rate-limited. Default
     /// 50000 (50 N per ms: above the 32 N/ms the paper scenarios need at their first step).
     pub max_tension_rate: Real,
-    /// Missing measurements in a row before the watchdog trips. Default 5.
+    /// Control periods without a fresh measurement before the watchdog trips. Default 5.
     pub watchdog_periods: u32,
+    /// A measurement older than this when it arrives counts as missing (s). Default 0.1.
+    pub max_measurement_age: Real,
     /// Time to ramp from the tensions at the trip to the hold (s). Default 0.05.
     pub hold_ramp_time: Real,
-    /// Hold stiffness `K_hold` (N/m, N/m, N m/rad). Default (300, 300, 3).
+    /// Hold stiffness `K_hold` (N/m, N/m, N m/rad). Default (1000, 1000, 10): a 30 % mass
+    /// error of the paper's 6 kg body sags 18 mm before the integral removes it.
     pub hold_stiffness: Vector3,
-    /// Hold damping `D_hold` (N s/m, N s/m, N m s/rad). Default (60, 60, 0.6).
+    /// Hold damping `D_hold` (N s/m, N s/m, N m s/rad). Default (150, 150, 1.5): damping
+    /// ratio about 1 for the paper's body (6 kg, 0.05 kg m^2).
     pub hold_damping: Vector3,
+    /// Hold integral gain `I_hold` (N/(m s), N/(m s), N m/(rad s)): removes the sag a
+    /// wrong mass model leaves under a PD hold. Default (5000, 5000, 30), a fifth of the
+    /// stability limit `K D / m` of the paper robot (25000 and 300). Its wrench is clamped
+    /// to half the body's weight (and 1 N m).
+    pub hold_integral: Vector3,
 }
 
 impl Default for SupervisorConfig {
@@ -73,25 +102,29 @@ impl Default for SupervisorConfig {
             slack_tension: 2.5,
             max_tension_rate: 50_000.0,
             watchdog_periods: 5,
+            max_measurement_age: 0.1,
             hold_ramp_time: 0.05,
-            hold_stiffness: Vector3::new(300.0, 300.0, 3.0),
-            hold_damping: Vector3::new(60.0, 60.0, 0.6),
+            hold_stiffness: Vector3::new(1000.0, 1000.0, 10.0),
+            hold_damping: Vector3::new(150.0, 150.0, 1.5),
+            hold_integral: Vector3::new(5000.0, 5000.0, 30.0),
         }
     }
 }
 
 /// A supervisor limit with a bad value.
 #[derive(Clone, Debug, Error, PartialEq)]
-#[error("supervisor field `{field}` = {value} is invalid: expected a finite number > 0")]
+#[error("supervisor field `{field}` = {value} is invalid: expected {expected}")]
 pub struct SupervisorConfigError {
     /// Field name.
     pub field: &'static str,
     /// Offending value.
     pub value: Real,
+    /// What the field must be.
+    pub expected: &'static str,
 }
 
 impl SupervisorConfig {
-    /// Checks that every limit is positive and finite.
+    /// Checks every limit; the error names the first bad field.
     pub fn validate(&self) -> Result<(), SupervisorConfigError> {
         let fields = [
             ("max_speed", self.max_speed),
@@ -103,20 +136,30 @@ impl SupervisorConfig {
             ("slack_tension", self.slack_tension),
             ("max_tension_rate", self.max_tension_rate),
             ("hold_ramp_time", self.hold_ramp_time),
+            ("max_measurement_age", self.max_measurement_age),
             ("watchdog_periods", self.watchdog_periods as Real),
         ];
         for (field, value) in fields {
             if !(value.is_finite() && value > 0.0) {
-                return Err(SupervisorConfigError { field, value });
+                return Err(SupervisorConfigError {
+                    field,
+                    value,
+                    expected: "a finite number > 0",
+                });
             }
         }
         for k in 0..3 {
             for (field, v) in [
                 ("hold_stiffness", self.hold_stiffness[k]),
                 ("hold_damping", self.hold_damping[k]),
+                ("hold_integral", self.hold_integral[k]),
             ] {
                 if !(v.is_finite() && v >= 0.0) {
-                    return Err(SupervisorConfigError { field, value: v });
+                    return Err(SupervisorConfigError {
+                        field,
+                        value: v,
+                        expected: "a finite number >= 0",
+                    });
                 }
             }
         }
@@ -127,10 +170,13 @@ impl SupervisorConfig {
 /// Where the supervisor is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum SupervisorState {
-    /// Not started: outputs the hold of the current pose.
+    /// Not started: holds the body at the first measured pose (lowest tensions before any
+    /// measurement arrived).
     Ready,
     /// Passing the controller's tensions through its checks.
     Running,
+    /// A cable was lost; the remaining cables hold the body. Latched.
+    Degraded,
     /// A fault tripped: ramping to and keeping the hold. Latched.
     Holding,
 }
@@ -141,25 +187,37 @@ impl SupervisorState {
         match self {
             Self::Ready => "ready",
             Self::Running => "running",
+            Self::Degraded => "degraded",
             Self::Holding => "holding",
         }
     }
+
+    /// Whether the controller is in the loop in this state.
+    pub fn is_controlling(self) -> bool {
+        self == Self::Running
+    }
 }
 
-/// Why the supervisor left [`SupervisorState::Running`].
+/// Why the supervisor changed state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum FaultReason {
     /// `start` was called (not a fault: Ready to Running).
     Started,
-    /// Too many measurements missing in a row.
+    /// An operator resumed from a hold (not a fault).
+    Resumed,
+    /// An operator asked for a hold.
+    OperatorHold,
+    /// No fresh measurement for too long.
     Watchdog,
     /// A NaN or infinite measurement.
     NonFiniteMeasurement,
-    /// The pose jumped further than physically possible in one period.
+    /// The pose jumped further than physically possible in the time between samples.
     ImplausibleJump,
     /// Body speed above the limit.
     Overspeed,
-    /// A measured tension outside the limits (e.g. a snapped cable).
+    /// A measured tension went slack: the cable is lost (snapped, unhooked, slipped).
+    CableLost,
+    /// A measured tension above the limits.
     MeasuredTensionOutOfRange,
     /// A measured tension far from the command (e.g. a motor that cannot deliver it).
     TensionTracking,
@@ -173,6 +231,8 @@ pub enum FaultReason {
     TensionInfeasible,
     /// A commanded tension outside the limits.
     CommandOutOfRange,
+    /// The robot model refused the measured pose (a cable of zero length).
+    ModelError,
 }
 
 impl FaultReason {
@@ -180,10 +240,13 @@ impl FaultReason {
     pub fn name(self) -> &'static str {
         match self {
             Self::Started => "started",
+            Self::Resumed => "resumed",
+            Self::OperatorHold => "operator_hold",
             Self::Watchdog => "watchdog",
             Self::NonFiniteMeasurement => "non_finite_measurement",
             Self::ImplausibleJump => "implausible_jump",
             Self::Overspeed => "overspeed",
+            Self::CableLost => "cable_lost",
             Self::MeasuredTensionOutOfRange => "measured_tension_out_of_range",
             Self::TensionTracking => "tension_tracking",
             Self::OutsideWorkspace => "outside_workspace",
@@ -191,6 +254,29 @@ impl FaultReason {
             Self::ControllerError => "controller_error",
             Self::TensionInfeasible => "tension_infeasible",
             Self::CommandOutOfRange => "command_out_of_range",
+            Self::ModelError => "model_error",
+        }
+    }
+
+    /// A small stable code for wire protocols (0 = none is reserved).
+    pub fn code(self) -> u8 {
+        match self {
+            Self::Started => 1,
+            Self::Resumed => 2,
+            Self::OperatorHold => 3,
+            Self::Watchdog => 4,
+            Self::NonFiniteMeasurement => 5,
+            Self::ImplausibleJump => 6,
+            Self::Overspeed => 7,
+            Self::CableLost => 8,
+            Self::MeasuredTensionOutOfRange => 9,
+            Self::TensionTracking => 10,
+            Self::OutsideWorkspace => 11,
+            Self::TrackingError => 12,
+            Self::ControllerError => 13,
+            Self::TensionInfeasible => 14,
+            Self::CommandOutOfRange => 15,
+            Self::ModelError => 16,
         }
     }
 }
@@ -206,40 +292,29 @@ pub struct Transition {
     pub to: SupervisorState,
     /// Why.
     pub reason: FaultReason,
+    /// Cables found lost at this transition (empty for other reasons).
+    pub cables: CableSet,
 }
 
-/// What one supervised period did.
+/// Capacity of the transition log.
+pub const MAX_TRANSITIONS: usize = 16;
+
+/// A measurement as it reached the supervisor: the reading and when it was valid.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct SupervisorReport {
-    /// State after this period.
-    pub state: SupervisorState,
-    /// The fault that tripped in this period, if any.
-    pub tripped: Option<FaultReason>,
-    /// Whether the tension rate limit changed the output.
-    pub rate_limited: bool,
-    /// Whether the controller was consulted this period.
-    pub controlled: bool,
-    /// Wrench-closure margin of the measured pose (model), when it was checked.
-    pub closure_margin: Option<Real>,
+pub(crate) struct Valid {
+    pub measurement: Measurement,
+    pub valid_at: Real,
 }
 
-/// What the supervisor is told each period.
-#[derive(Clone, Copy, Debug)]
-pub struct SupervisorInput<'a, const N: usize> {
-    /// Time (s).
-    pub time: Real,
-    /// Control period (s).
-    pub dt: Real,
-    /// The measurement, `None` if it did not arrive.
-    pub measurement: Option<&'a Measurement>,
-    /// Measured cable tensions, if the robot has tension sensing.
-    pub measured_tensions: Option<&'a Tensions<N>>,
-    /// Desired pose at this time (for the tracking-error check).
-    pub desired_pose: &'a Pose,
+/// What the checks concluded for a period.
+pub(crate) enum Checked<const N: usize> {
+    /// No fresh measurement, within the watchdog.
+    Missing,
+    /// A checked measurement, its kinematics and tension factor.
+    Valid(Valid, Kinematics<N>, Real),
+    /// Cables found slack: degrade or hold.
+    CablesLost(CableSet),
 }
-
-/// Capacity of the transition log (states are latched, so a run has at most two).
-pub const MAX_TRANSITIONS: usize = 8;
 
 /// The supervisor of one robot. See the module documentation.
 #[derive(Clone, Debug)]
@@ -247,13 +322,18 @@ pub struct Supervisor<const N: usize> {
     config: SupervisorConfig,
     model: CableRobot<N>,
     state: SupervisorState,
-    last_valid: Option<Measurement>,
-    missing: u32,
+    last_valid: Option<Valid>,
+    last_arrival: Option<Real>,
     last_output: Option<Tensions<N>>,
     trip_tensions: Tensions<N>,
     trip_time: Real,
-    hold_pose: Pose,
+    hold_pose: Option<Pose>,
     hold_target: Tensions<N>,
+    hold_feasible: bool,
+    hold_integral: Vector3,
+    failed: CableSet,
+    factor: TensionFactor,
+    hold_warm: Wrench,
     log: [Option<Transition>; MAX_TRANSITIONS],
     log_len: usize,
 }
@@ -271,12 +351,17 @@ impl<const N: usize> Supervisor<N> {
             model,
             state: SupervisorState::Ready,
             last_valid: None,
-            missing: 0,
+            last_arrival: None,
             last_output: None,
             trip_tensions: Tensions::<N>::repeat(floor),
             trip_time: 0.0,
-            hold_pose: Pose::zeros(),
+            hold_pose: None,
             hold_target: Tensions::<N>::repeat(floor),
+            hold_feasible: true,
+            hold_integral: Vector3::zeros(),
+            failed: CableSet::EMPTY,
+            factor: TensionFactor::new(),
+            hold_warm: Wrench::repeat(Real::NAN),
             log: [None; MAX_TRANSITIONS],
             log_len: 0,
         })
@@ -292,25 +377,36 @@ impl<const N: usize> Supervisor<N> {
         self.state
     }
 
+    /// Cables left out of the allocation (lost or declared failed).
+    pub fn failed_cables(&self) -> CableSet {
+        self.failed
+    }
+
+    /// The pose the hold servoes to (Ready, Degraded, Holding), once known.
+    pub fn hold_pose(&self) -> Option<Pose> {
+        self.hold_pose
+    }
+
     /// The transitions so far, oldest first.
     pub fn transitions(&self) -> impl Iterator<Item = &Transition> {
         self.log.iter().take(self.log_len).flatten()
     }
 
-    /// The first fault and its time, if any tripped.
+    /// The first fault (a transition to Degraded or Holding) and its time, if any tripped.
     pub fn first_fault(&self) -> Option<(Real, FaultReason)> {
         self.transitions()
-            .find(|t| t.to == SupervisorState::Holding)
+            .find(|t| matches!(t.to, SupervisorState::Holding | SupervisorState::Degraded))
             .map(|t| (t.time, t.reason))
     }
 
-    fn record(&mut self, time: Real, to: SupervisorState, reason: FaultReason) {
+    fn record(&mut self, time: Real, to: SupervisorState, reason: FaultReason, cables: CableSet) {
         if self.log_len < MAX_TRANSITIONS {
             self.log[self.log_len] = Some(Transition {
                 time,
                 from: self.state,
                 to,
                 reason,
+                cables,
             });
             self.log_len += 1;
         }
@@ -320,96 +416,105 @@ impl<const N: usize> Supervisor<N> {
     /// Ready to Running at `time` (s).
     pub fn start(&mut self, time: Real) {
         if self.state == SupervisorState::Ready {
-            self.record(time, SupervisorState::Running, FaultReason::Started);
+            self.last_arrival = Some(time);
+            self.record(
+                time,
+                SupervisorState::Running,
+                FaultReason::Started,
+                CableSet::EMPTY,
+            );
         }
     }
 
-    /// Back to Ready, forgetting history (an operator's acknowledgement).
+    /// Degraded or Holding back to Running at `time` (s), an operator's decision: lost
+    /// cables stay out of the allocation, the jump check starts afresh.
+    pub fn resume(&mut self, time: Real) {
+        if matches!(
+            self.state,
+            SupervisorState::Degraded | SupervisorState::Holding
+        ) {
+            self.last_valid = None;
+            self.last_arrival = Some(time);
+            self.record(
+                time,
+                SupervisorState::Running,
+                FaultReason::Resumed,
+                CableSet::EMPTY,
+            );
+        }
+    }
+
+    /// Running to Holding at `time` (s), an operator's request.
+    pub fn request_hold(&mut self, time: Real) {
+        if self.state == SupervisorState::Running {
+            self.enter_hold(time, SupervisorState::Holding, FaultReason::OperatorHold);
+        }
+    }
+
+    /// Declares a cable (0-based) failed: it is left out of every allocation from now on.
+    pub fn declare_failed(&mut self, cable: usize) {
+        if cable < N {
+            self.failed = self.failed.with(cable);
+        }
+    }
+
+    /// Back to Ready, forgetting history, the hold pose and failed cables (an operator's
+    /// acknowledgement).
     pub fn reset(&mut self) {
+        let floor = self.model.tension_min;
         self.state = SupervisorState::Ready;
         self.last_valid = None;
-        self.missing = 0;
+        self.last_arrival = None;
         self.last_output = None;
+        self.hold_pose = None;
+        self.hold_target = Tensions::<N>::repeat(floor);
+        self.hold_feasible = true;
+        self.hold_integral = Vector3::zeros();
+        self.failed = CableSet::EMPTY;
+        self.hold_warm = Wrench::repeat(Real::NAN);
         self.log = [None; MAX_TRANSITIONS];
         self.log_len = 0;
     }
 
-    /// One period. `control` runs the controller and tension distribution on a checked
-    /// measurement, given the model's kinematics at its pose (only while Running); `out`
-    /// receives the tensions to send (N).
-    pub fn step(
-        &mut self,
-        input: &SupervisorInput<'_, N>,
-        control: impl FnOnce(&Measurement, &Kinematics<N>) -> Result<Tensions<N>, FaultReason>,
-        out: &mut Tensions<N>,
-    ) -> SupervisorReport {
-        let mut report = SupervisorReport {
-            state: self.state,
-            tripped: None,
-            rate_limited: false,
-            controlled: false,
-            closure_margin: None,
-        };
-        if self.state == SupervisorState::Running {
-            match self.check(input) {
-                Err(reason) => self.trip(input, reason, &mut report),
-                Ok(None) => {
-                    // measurement missing but watchdog not expired: hold the last command,
-                    // or the lowest tensions if there was none yet
-                    *out = self
-                        .last_output
-                        .unwrap_or(Tensions::<N>::repeat(self.model.tension_min));
-                }
-                Ok(Some((m, kin, margin))) => {
-                    report.controlled = true;
-                    report.closure_margin = Some(margin);
-                    match control(&m, &kin).and_then(|t| self.check_command(&t).map(|()| t)) {
-                        Err(reason) => self.trip(input, reason, &mut report),
-                        Ok(tensions) => {
-                            let limited = self.rate_limit(&tensions, input.dt);
-                            report.rate_limited = limited != tensions;
-                            *out = limited;
-                            self.last_output = Some(limited);
-                            self.last_valid = Some(m);
-                        }
-                    }
-                }
-            }
-        }
-        if self.state != SupervisorState::Running {
-            self.hold(input, out);
-        }
-        report.state = self.state;
-        report
-    }
-
-    /// Checks 1-6; `Ok(None)` when the measurement is missing within the watchdog.
-    fn check(
-        &mut self,
-        input: &SupervisorInput<'_, N>,
-    ) -> Result<Option<(Measurement, Kinematics<N>, Real)>, FaultReason> {
-        let c = &self.config;
-        let Some(m) = input.measurement else {
-            self.missing += 1;
-            return if self.missing > c.watchdog_periods {
-                Err(FaultReason::Watchdog)
-            } else {
-                Ok(None)
-            };
-        };
-        self.missing = 0;
-        let finite = m
-            .pose
+    fn finite(m: &Measurement) -> bool {
+        m.pose
             .iter()
             .chain(m.velocity.iter())
-            .all(|v| v.is_finite());
-        if !finite {
+            .all(|v| v.is_finite())
+    }
+
+    /// Checks 1-6 while Running.
+    pub(crate) fn check(
+        &mut self,
+        time: Real,
+        dt: Real,
+        measurement: Option<(&Measurement, Real)>,
+        measured_tensions: Option<&Tensions<N>>,
+        desired_pose: &Pose,
+    ) -> Result<Checked<N>, FaultReason> {
+        let c = &self.config;
+        let fresh = measurement.filter(|&(_, valid_at)| {
+            let age = time - valid_at;
+            let in_order = self.last_valid.is_none_or(|v| valid_at >= v.valid_at);
+            age <= c.max_measurement_age && in_order
+        });
+        let Some((m, valid_at)) = fresh else {
+            let since = self.last_arrival.unwrap_or(time);
+            // half a period of slack absorbs round-off in the caller's clock
+            return if time - since > (c.watchdog_periods as Real + 0.5) * dt {
+                Err(FaultReason::Watchdog)
+            } else {
+                Ok(Checked::Missing)
+            };
+        };
+        if !Self::finite(m) {
             return Err(FaultReason::NonFiniteMeasurement);
         }
         if let Some(prev) = &self.last_valid {
-            let d = m.pose - prev.pose;
-            let reach = c.max_speed * input.dt * (1 + self.missing) as Real + c.jump_allowance;
-            let turn = c.max_angular_speed * input.dt + c.jump_allowance;
+            let elapsed = (valid_at - prev.valid_at).max(0.0);
+            let d = m.pose - prev.measurement.pose;
+            let reach = c.max_speed * elapsed + c.jump_allowance;
+            let turn = c.max_angular_speed * elapsed + c.jump_allowance;
             if d.xy().norm() > reach || d.z.abs() > turn {
                 return Err(FaultReason::ImplausibleJump);
             }
@@ -417,17 +522,27 @@ impl<const N: usize> Supervisor<N> {
         if m.velocity.xy().norm() > c.max_speed || m.velocity.z.abs() > c.max_angular_speed {
             return Err(FaultReason::Overspeed);
         }
-        if let Some(measured) = input.measured_tensions {
+        if let Some(measured) = measured_tensions {
             let tol = c.tension_tolerance;
-            let low = c.slack_tension.min(self.model.tension_min);
-            if measured
-                .iter()
-                .any(|&t| !(t >= low && t <= self.model.tension_max + tol))
-            {
-                return Err(FaultReason::MeasuredTensionOutOfRange);
+            let mut lost = CableSet::EMPTY;
+            for (i, &t) in measured.iter().enumerate() {
+                if self.failed.contains(i) {
+                    continue;
+                }
+                if !(t >= c.slack_tension.min(self.model.tension_min)) {
+                    lost = lost.with(i);
+                } else if !(t <= self.model.tension_max + tol) {
+                    return Err(FaultReason::MeasuredTensionOutOfRange);
+                }
+            }
+            if !lost.is_empty() {
+                self.accept(m, valid_at, time);
+                return Ok(Checked::CablesLost(lost));
             }
             if let Some(last) = &self.last_output {
-                if (measured - last).amax() > tol {
+                let off =
+                    (0..N).any(|i| !self.failed.contains(i) && (measured[i] - last[i]).abs() > tol);
+                if off {
                     return Err(FaultReason::TensionTracking);
                 }
             }
@@ -436,104 +551,219 @@ impl<const N: usize> Supervisor<N> {
             .model
             .kinematics(&m.pose)
             .map_err(|_| FaultReason::OutsideWorkspace)?;
-        let margin = wrench_closure_margin(&kin).unwrap_or(Real::NEG_INFINITY);
+        let margin = self
+            .factor
+            .compute(&kin, self.failed)
+            .unwrap_or(Real::NEG_INFINITY);
         if !(margin >= c.min_closure_margin) {
             return Err(FaultReason::OutsideWorkspace);
         }
-        if (m.pose - input.desired_pose).xy().norm() > c.max_position_error {
+        if (m.pose - desired_pose).xy().norm() > c.max_position_error {
             return Err(FaultReason::TrackingError);
         }
-        Ok(Some((*m, kin, margin)))
+        Ok(Checked::Valid(
+            Valid {
+                measurement: *m,
+                valid_at,
+            },
+            kin,
+            margin,
+        ))
     }
 
-    fn check_command(&self, t: &Tensions<N>) -> Result<(), FaultReason> {
+    fn accept(&mut self, m: &Measurement, valid_at: Real, time: Real) {
+        self.last_valid = Some(Valid {
+            measurement: *m,
+            valid_at,
+        });
+        self.last_arrival = Some(time);
+    }
+
+    /// Check 7 on the distributed command: every active cable inside the limits.
+    pub(crate) fn check_command(&self, t: &Tensions<N>) -> Result<(), FaultReason> {
         let (lo, hi) = (self.model.tension_min, self.model.tension_max);
-        if t.iter().all(|&v| v >= lo && v <= hi) {
+        if (0..N).all(|i| self.failed.contains(i) || (t[i] >= lo && t[i] <= hi)) {
             Ok(())
         } else {
             Err(FaultReason::CommandOutOfRange)
         }
     }
 
-    fn rate_limit(&self, t: &Tensions<N>, dt: Real) -> Tensions<N> {
-        match &self.last_output {
-            None => *t,
+    /// Accepts the period's command: rate-limits it into `out`; returns whether the limit
+    /// acted. Remembers the measurement as the last valid one.
+    pub(crate) fn pass(
+        &mut self,
+        valid: &Valid,
+        time: Real,
+        dt: Real,
+        command: &Tensions<N>,
+        out: &mut Tensions<N>,
+    ) -> bool {
+        let limited = match &self.last_output {
+            None => *command,
             Some(last) => {
                 let step = self.config.max_tension_rate * dt;
-                t.zip_map(last, |v, l| v.clamp(l - step, l + step))
+                command.zip_map(last, |v, l| v.clamp(l - step, l + step))
+            }
+        };
+        *out = limited;
+        self.last_output = Some(limited);
+        self.accept(&valid.measurement, valid.valid_at, time);
+        limited != *command
+    }
+
+    /// The command to repeat while a measurement is missing within the watchdog.
+    pub(crate) fn repeat_last(&self, out: &mut Tensions<N>) {
+        *out = self
+            .last_output
+            .unwrap_or(Tensions::<N>::repeat(self.model.tension_min));
+    }
+
+    /// Trips on `reason` at `time` into Holding.
+    pub(crate) fn trip(&mut self, time: Real, reason: FaultReason, measured: Option<&Measurement>) {
+        if self.last_valid.is_none() {
+            if let Some(m) = measured.filter(|m| Self::finite(m)) {
+                self.hold_pose = Some(m.pose);
+            }
+        }
+        self.enter_hold(time, SupervisorState::Holding, reason);
+    }
+
+    /// Cables `lost` went slack at `time`: Degraded when the remaining cables can hold the
+    /// body at the current pose, Holding otherwise.
+    pub(crate) fn lose_cables(&mut self, time: Real, lost: CableSet) {
+        self.failed = self.failed.union(lost);
+        let pose = self.last_valid.map(|v| v.measurement.pose);
+        self.hold_pose = pose.or(self.hold_pose);
+        let feasible = self
+            .hold_pose
+            .and_then(|q| self.hold_tensions(&q, &Twist::zeros(), &q))
+            .is_some();
+        let to = if feasible {
+            SupervisorState::Degraded
+        } else {
+            SupervisorState::Holding
+        };
+        if self.log_len < MAX_TRANSITIONS {
+            self.log[self.log_len] = Some(Transition {
+                time,
+                from: self.state,
+                to,
+                reason: FaultReason::CableLost,
+                cables: lost,
+            });
+            self.log_len += 1;
+        }
+        self.state = to;
+        self.begin_ramp(time);
+    }
+
+    fn enter_hold(&mut self, time: Real, to: SupervisorState, reason: FaultReason) {
+        if let Some(v) = &self.last_valid {
+            self.hold_pose = Some(v.measurement.pose);
+        }
+        self.record(time, to, reason, CableSet::EMPTY);
+        self.begin_ramp(time);
+    }
+
+    fn begin_ramp(&mut self, time: Real) {
+        self.trip_time = time;
+        self.hold_integral = Vector3::zeros();
+        // without a previous command the ramp starts from the lowest tensions
+        let floor = Tensions::<N>::repeat(self.model.tension_min);
+        self.trip_tensions = self.last_output.unwrap_or(floor);
+        self.hold_target = self.trip_tensions;
+        if let Some(q) = self.hold_pose {
+            if let Some(t) = self.hold_tensions(&q, &Twist::zeros(), &q) {
+                self.hold_target = t;
             }
         }
     }
 
-    fn trip(
-        &mut self,
-        input: &SupervisorInput<'_, N>,
-        reason: FaultReason,
-        report: &mut SupervisorReport,
-    ) {
-        report.tripped = Some(reason);
-        self.record(input.time, SupervisorState::Holding, reason);
-        self.trip_time = input.time;
-        // without a previous command the ramp starts from the lowest tensions
-        let floor = Tensions::<N>::repeat(self.model.tension_min);
-        self.trip_tensions = self.last_output.unwrap_or(floor);
-        self.hold_pose = match (&self.last_valid, input.measurement) {
-            (Some(v), _) => v.pose,
-            (None, Some(m)) if m.pose.iter().all(|v| v.is_finite()) => m.pose,
-            _ => Pose::zeros(),
-        };
-        self.hold_target = self.trip_tensions;
-        if let Some(t) = self.hold_tensions(
-            &self.hold_pose,
-            &crate::math::Twist::zeros(),
-            &self.hold_pose,
-        ) {
-            self.hold_target = t;
-        }
-    }
-
-    /// The hold command at measured pose `q`, velocity `v`, holding `target`.
-    fn hold_tensions(
-        &self,
-        q: &Pose,
-        v: &crate::math::Twist,
-        target: &Pose,
-    ) -> Option<Tensions<N>> {
+    /// The hold command at measured pose `q`, velocity `v`, holding `target`, over the
+    /// remaining cables (failed ones are sent `tau_min` and assumed to pull nothing).
+    fn hold_tensions(&mut self, q: &Pose, v: &Twist, target: &Pose) -> Option<Tensions<N>> {
         let kin = self.model.kinematics(q).ok()?;
         let c = &self.config;
         let tau0: Wrench = -self.model.gravity_wrench()
             + c.hold_stiffness.component_mul(&(q - target))
-            + c.hold_damping.component_mul(v);
-        distribute(
+            + c.hold_damping.component_mul(v)
+            + c.hold_integral.component_mul(&self.hold_integral);
+        let mut t = distribute_excluding(
             &kin,
             &tau0,
             self.model.tension_min,
             self.model.tension_max,
             TensionMethod::Bounded,
+            self.failed,
+            Some(&mut self.hold_warm),
         )
-        .ok()
-        .map(|s| s.tensions)
+        .ok()?
+        .tensions;
+        for i in self.failed.iter().filter(|&i| i < N) {
+            t[i] = self.model.tension_min;
+        }
+        Some(t)
     }
 
-    fn hold(&mut self, input: &SupervisorInput<'_, N>, out: &mut Tensions<N>) {
-        if let Some(m) = input.measurement {
-            let finite = m
-                .pose
-                .iter()
-                .chain(m.velocity.iter())
-                .all(|v| v.is_finite());
-            if finite {
-                if let Some(t) = self.hold_tensions(&m.pose, &m.velocity, &self.hold_pose) {
-                    self.hold_target = t;
+    /// The hold output of Ready, Degraded or Holding into `out`; returns whether an
+    /// admissible hold was found this period.
+    pub(crate) fn hold(
+        &mut self,
+        time: Real,
+        dt: Real,
+        measurement: Option<&Measurement>,
+        out: &mut Tensions<N>,
+    ) -> bool {
+        let m = measurement.filter(|m| Self::finite(m));
+        if self.state == SupervisorState::Ready && self.hold_pose.is_none() {
+            // the first finite measured pose is where Ready holds the body
+            self.hold_pose = m.map(|m| m.pose);
+        }
+        if let (Some(m), Some(target)) = (m, self.hold_pose) {
+            // integral of the hold error, clamped (anti-windup) to half the weight, 1 N m
+            let limit = Vector3::new(
+                0.5 * self.model.mass * self.model.gravity,
+                0.5 * self.model.mass * self.model.gravity,
+                1.0,
+            );
+            let gain = self.config.hold_integral;
+            let next = self.hold_integral + (m.pose - target) * dt;
+            self.hold_integral = Vector3::from_fn(|k, _| {
+                if gain[k] > 0.0 {
+                    next[k].clamp(-limit[k] / gain[k], limit[k] / gain[k])
+                } else {
+                    0.0
                 }
+            });
+        }
+        let mut feasible = self.hold_feasible && self.hold_pose.is_some();
+        if let (Some(m), Some(target)) = (m, self.hold_pose) {
+            match self.hold_tensions(&m.pose, &m.velocity, &target) {
+                Some(t) => {
+                    self.hold_target = t;
+                    feasible = true;
+                }
+                None => feasible = false,
             }
+        }
+        self.hold_feasible = feasible;
+        if self.state == SupervisorState::Degraded && !feasible {
+            // the remaining cables no longer hold the body: say so
+            self.record(
+                time,
+                SupervisorState::Holding,
+                FaultReason::TensionInfeasible,
+                CableSet::EMPTY,
+            );
         }
         if self.state == SupervisorState::Ready {
             *out = self.hold_target;
-            return;
+            return feasible;
         }
-        let s = ((input.time - self.trip_time) / self.config.hold_ramp_time).clamp(0.0, 1.0);
+        let s = ((time - self.trip_time) / self.config.hold_ramp_time).clamp(0.0, 1.0);
         *out = self.trip_tensions * (1.0 - s) + self.hold_target * s;
         self.last_output = Some(*out);
+        feasible
     }
 }

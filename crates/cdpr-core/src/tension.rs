@@ -14,6 +14,7 @@
 //! programme `min |tau|^2` s.t. `J^T tau = tau0`, `tau_min <= tau <= tau_max` exactly
 //! by a semismooth Newton method on its dual ([`least_norm_tensions`]).
 
+use crate::closure::{CableSet, tension_factor};
 use crate::math::{Matrix3, Real, StructureMatrix, Tensions, Wrench};
 use crate::robot::Kinematics;
 use thiserror::Error;
@@ -30,6 +31,16 @@ pub enum TensionMethod {
 }
 
 impl TensionMethod {
+    /// The default for a robot with `cables` cables: the paper's eq. (9) for 4, the
+    /// bounded programme otherwise (eq. (9) needs a one-dimensional null space).
+    pub fn for_cables(cables: usize) -> Self {
+        if cables == 4 {
+            Self::Paper
+        } else {
+            Self::Bounded
+        }
+    }
+
     /// Lower-case name as used in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
@@ -116,6 +127,12 @@ pub enum TensionError {
         /// `tau_max` (N).
         max: Real,
     },
+    /// The quadratic programme did not converge (not a proof of infeasibility).
+    #[error("the tension programme did not converge in {iterations} iterations")]
+    NotConverged {
+        /// Iterations spent.
+        iterations: usize,
+    },
     /// The paper method is defined for exactly 4 cables.
     #[error(
         "the paper's method (eq. 9 with one null vector) needs exactly 4 cables, this robot has {0}; use the bounded method"
@@ -131,8 +148,9 @@ pub enum TensionError {
 pub struct TensionSolution<const N: usize> {
     /// The tensions (N), inside `[tau_min, tau_max]`.
     pub tensions: Tensions<N>,
-    /// The internal-force coefficient `alpha` of eq. (9) (N); NaN for the QP (N > 4).
-    pub alpha: Real,
+    /// The internal-force coefficient `alpha` of eq. (9) (N); `None` for the quadratic
+    /// programme (more than 4 cables, or failed cables), which has no single `alpha`.
+    pub alpha: Option<Real>,
     /// Whether some tension had to be clamped at `tau_max` (paper method only), so the
     /// applied wrench differs from the requested one.
     pub saturated: bool,
@@ -211,30 +229,17 @@ pub fn null_vector<const N: usize>(kin: &Kinematics<N>) -> Option<Tensions<N>> {
 }
 
 /// Whether the pose of `kin` is wrench-closure: the cables can balance any wrench with
-/// positive tensions. 4 cables: every null-vector entry is strictly positive (spec
-/// section 3). More cables: `J^T` has rank 3 and its columns positively span the plane's
-/// wrench space, i.e. some `tau >= 1` has `J^T tau = 0` (tested with [`least_norm_tensions`]).
+/// positive tensions (its tension factor is positive, see [`crate::closure`]).
 pub fn is_wrench_closure<const N: usize>(kin: &Kinematics<N>) -> bool {
     wrench_closure_margin(kin).is_some_and(|m| m > 0.0)
 }
 
-/// How far inside the wrench-closure workspace a pose is (4 cables): the smallest entry of
-/// the unit null vector divided by the largest, in (0, 1] inside, <= 0 outside. For more
-/// cables, 1 inside and 0 outside. `None` where `J` loses rank.
+/// How far inside the wrench-closure workspace a pose is: the tension factor of
+/// [`crate::closure`]. 4 cables: `min n / max n` of the unit null vector, in (0, 1] inside,
+/// <= 0 outside. More cables: in (0, 1] inside, 0 on the boundary and outside. `None` where
+/// `J` loses rank.
 pub fn wrench_closure_margin<const N: usize>(kin: &Kinematics<N>) -> Option<Real> {
-    if N == 4 {
-        let n = null_vector(kin)?;
-        Some(n.min() / n.max())
-    } else {
-        let a: StructureMatrix<N> = kin.jacobian.transpose();
-        let lo = Tensions::<N>::repeat(1.0);
-        let hi = Tensions::<N>::repeat(Real::INFINITY);
-        match least_norm_tensions(&a, &Wrench::zeros(), &lo, &hi) {
-            Ok(_) => Some(1.0),
-            Err(TensionError::Singular { .. }) => None,
-            Err(_) => Some(0.0),
-        }
-    }
+    tension_factor(kin, CableSet::EMPTY)
 }
 
 /// Distributes the command `tau0` (the wrench with `J^T tau = tau0`, N, N, N m) over the
@@ -248,20 +253,60 @@ pub fn distribute<const N: usize>(
     tension_max: Real,
     method: TensionMethod,
 ) -> Result<TensionSolution<N>, TensionError> {
+    distribute_excluding(
+        kin,
+        tau0,
+        tension_min,
+        tension_max,
+        method,
+        CableSet::EMPTY,
+        None,
+    )
+}
+
+/// [`distribute`] over the cables not in `failed`, which are given zero tension (they can
+/// apply none). With failed cables the bounded least-norm programme is used whatever the
+/// method (the paper's eq. (9) needs all 4 cables). `warm` carries the dual multipliers of
+/// the quadratic programme from one call to the next (more than 4 cables, or failed
+/// cables): a pose and command close to the last converge in one or two Newton steps.
+pub fn distribute_excluding<const N: usize>(
+    kin: &Kinematics<N>,
+    tau0: &Wrench,
+    tension_min: Real,
+    tension_max: Real,
+    method: TensionMethod,
+    failed: CableSet,
+    warm: Option<&mut Wrench>,
+) -> Result<TensionSolution<N>, TensionError> {
     if !tau0.iter().all(|v| v.is_finite()) {
         return Err(TensionError::NonFiniteWrench);
     }
-    match (method, N) {
-        (TensionMethod::Paper, 4) => paper(kin, tau0, tension_min, tension_max),
-        (TensionMethod::Paper, _) => Err(TensionError::PaperNeedsFourCables(N)),
-        (TensionMethod::Bounded, 4) => bounded4(kin, tau0, tension_min, tension_max),
-        (TensionMethod::Bounded, _) => {
-            let lo = Tensions::<N>::repeat(tension_min);
-            let hi = Tensions::<N>::repeat(tension_max);
-            let tensions = least_norm_tensions(&kin.jacobian.transpose(), tau0, &lo, &hi)?;
+    let use_qp = !failed.is_empty() || N != 4;
+    match (method, use_qp) {
+        (TensionMethod::Paper, false) => paper(kin, tau0, tension_min, tension_max),
+        (TensionMethod::Paper, true) if failed.is_empty() => {
+            Err(TensionError::PaperNeedsFourCables(N))
+        }
+        (TensionMethod::Bounded, false) => bounded4(kin, tau0, tension_min, tension_max),
+        (_, true) => {
+            let lo =
+                Tensions::<N>::from_fn(|i, _| if failed.contains(i) { 0.0 } else { tension_min });
+            let hi =
+                Tensions::<N>::from_fn(|i, _| if failed.contains(i) { 0.0 } else { tension_max });
+            let a = kin.jacobian.transpose();
+            let tensions = match warm {
+                Some(lambda) => least_norm_tensions_warm(&a, tau0, &lo, &hi, lambda),
+                None => least_norm_tensions(&a, tau0, &lo, &hi),
+            }
+            .map_err(|e| match e {
+                TensionError::Singular { .. } => TensionError::Singular {
+                    pose: pose_array(kin),
+                },
+                other => other,
+            })?;
             Ok(TensionSolution {
                 tensions,
-                alpha: Real::NAN,
+                alpha: None,
                 saturated: false,
             })
         }
@@ -310,7 +355,7 @@ fn paper<const N: usize>(
     }
     Ok(TensionSolution {
         tensions,
-        alpha,
+        alpha: Some(alpha),
         saturated,
     })
 }
@@ -374,7 +419,7 @@ fn bounded4<const N: usize>(
     }
     Ok(TensionSolution {
         tensions,
-        alpha,
+        alpha: Some(alpha),
         saturated: false,
     })
 }
@@ -393,6 +438,24 @@ pub fn least_norm_tensions<const N: usize>(
     lo: &Tensions<N>,
     hi: &Tensions<N>,
 ) -> Result<Tensions<N>, TensionError> {
+    let mut lambda = Wrench::repeat(Real::NAN);
+    least_norm_tensions_warm(a, b, lo, hi, &mut lambda)
+}
+
+/// Most semismooth Newton iterations of [`least_norm_tensions`] before it reports
+/// [`TensionError::NotConverged`]. A cold solve takes 3-15, a warm one 1-3.
+pub const QP_MAX_ITERATIONS: usize = 500;
+
+/// [`least_norm_tensions`] starting from the dual multipliers `lambda` (a previous call's,
+/// updated in place on success; NaN entries mean "no warm start": the unconstrained
+/// least-norm multipliers are used).
+pub fn least_norm_tensions_warm<const N: usize>(
+    a: &StructureMatrix<N>,
+    b: &Wrench,
+    lo: &Tensions<N>,
+    hi: &Tensions<N>,
+    warm: &mut Wrench,
+) -> Result<Tensions<N>, TensionError> {
     let min = lo.min();
     let max = hi.max();
     let gram = a * a.transpose();
@@ -400,7 +463,11 @@ pub fn least_norm_tensions<const N: usize>(
         pose: [Real::NAN; 3],
     };
     let inv = inverse_gram(&gram).ok_or_else(singular)?;
-    let mut lambda = inv * b;
+    let mut lambda = if warm.iter().all(|v| v.is_finite()) {
+        *warm
+    } else {
+        inv * b
+    };
     let scale = gram.trace();
     let tol = 1e-11 * (1.0 + b.norm());
     let eval = |lambda: &Wrench| {
@@ -414,9 +481,10 @@ pub fn least_norm_tensions<const N: usize>(
     // Levenberg-Marquardt damping mu: large mu is a safe gradient step on the concave dual,
     // small mu the exact Newton step once the free set has rank 3.
     let mut mu = 1e-9 * scale;
-    for _ in 0..500 {
+    for _ in 0..QP_MAX_ITERATIONS {
         let residual = b - a * tau;
         if residual.norm() <= tol + 1e-13 * scale.sqrt() * tau.norm() {
+            *warm = lambda;
             return Ok(tau);
         }
         let mut h = Matrix3::zeros();
@@ -445,8 +513,14 @@ pub fn least_norm_tensions<const N: usize>(
             mu *= 10.0;
         }
         if !accepted || !(lambda.norm() < 1e12 * (1.0 + max.abs().min(1e6))) || !g.is_finite() {
-            break;
+            // the dual is unbounded (diverging multipliers) or has no ascent left: the
+            // programme has no feasible point
+            *warm = Wrench::repeat(Real::NAN);
+            return Err(TensionError::Infeasible { min, max });
         }
     }
-    Err(TensionError::Infeasible { min, max })
+    *warm = Wrench::repeat(Real::NAN);
+    Err(TensionError::NotConverged {
+        iterations: QP_MAX_ITERATIONS,
+    })
 }

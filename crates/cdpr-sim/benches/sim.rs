@@ -2,33 +2,14 @@
 //! and a batch on 1 and 2 threads (the parallel speed-up).
 #![allow(missing_docs, clippy::unwrap_used)]
 
-use cdpr_core::controller::Controller;
 use cdpr_core::robot::CableRobot;
-use cdpr_core::supervisor::Supervisor;
-use cdpr_core::tension::TensionMethod;
-use cdpr_sim::faults::FaultInjector;
-use cdpr_sim::simulation::{LoopSettings, Simulation};
+use cdpr_sim::simulation::Simulation;
 use cdpr_sim::{RunOptions, Scenario};
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 fn simulation(s: &Scenario) -> Simulation<4> {
-    let robot = CableRobot::paper();
-    Simulation::new(
-        robot.clone(),
-        robot.clone(),
-        Controller::new(s.controller.config()).unwrap(),
-        Some(Supervisor::new(s.supervisor.config(), robot).unwrap()),
-        s.trajectory().unwrap(),
-        s.subject.subject(),
-        FaultInjector::new(&s.faults),
-        LoopSettings {
-            dt: 1e-3,
-            substeps: 1,
-            method: TensionMethod::Paper,
-            tension_sensing: true,
-        },
-    )
+    cdpr_sim::run::build(s, &CableRobot::paper(), None).unwrap()
 }
 
 fn gait_cycle(c: &mut Criterion) {

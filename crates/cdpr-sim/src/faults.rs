@@ -4,6 +4,7 @@
 use crate::SimError;
 use crate::plant::PlantState;
 use crate::rng::Rng;
+use cdpr_core::control_loop::TimedMeasurement;
 use cdpr_core::controller::Measurement;
 use cdpr_core::math::{Pose, Real, Tensions, Twist, Vector2, Wrench};
 use cdpr_core::robot::CableRobot;
@@ -64,6 +65,8 @@ pub struct FaultSection {
     pub cable_break_time: Real,
     /// Largest tension the motors deliver (N); 0 = no limit (default).
     pub motor_tension_limit: Real,
+    /// The cable (1-based) whose motor has `motor_tension_limit`; 0 = every motor (default).
+    pub motor_limit_cable: usize,
 }
 
 impl Default for FaultSection {
@@ -87,6 +90,7 @@ impl Default for FaultSection {
             cable_break: 0,
             cable_break_time: 0.0,
             motor_tension_limit: 0.0,
+            motor_limit_cable: 0,
         }
     }
 }
@@ -151,6 +155,24 @@ impl FaultSection {
         Ok(())
     }
 
+    /// Checks the keys that name a cable against the robot's `cables`.
+    pub fn validate_for(&self, cables: usize) -> Result<(), SimError> {
+        for (field, v) in [
+            ("cable_break", self.cable_break),
+            ("motor_limit_cable", self.motor_limit_cable),
+        ] {
+            if v > cables {
+                return Err(SimError::Config {
+                    field: format!("faults.{field}"),
+                    message: format!(
+                        "{v} is invalid: the robot has {cables} cables (1 to {cables}, or 0 for none)"
+                    ),
+                });
+            }
+        }
+        Ok(())
+    }
+
     /// Whether any fault is on.
     pub fn any(&self) -> bool {
         let off = FaultSection {
@@ -188,7 +210,7 @@ impl FaultSection {
 pub struct FaultInjector<const N: usize> {
     section: FaultSection,
     rng: Rng,
-    delay: VecDeque<Measurement>,
+    delay: VecDeque<TimedMeasurement>,
 }
 
 impl<const N: usize> FaultInjector<N> {
@@ -201,8 +223,9 @@ impl<const N: usize> FaultInjector<N> {
         }
     }
 
-    /// What the sensor reports of the true state: noisy, late, or nothing.
-    pub fn measure(&mut self, state: &PlantState) -> Option<Measurement> {
+    /// What the sensor reports of the true state at time `t`: noisy, late (stamped with
+    /// the time it was taken), or nothing.
+    pub fn measure(&mut self, state: &PlantState, t: Real) -> Option<TimedMeasurement> {
         let s = &self.section;
         let mut m = Measurement {
             pose: state.pose,
@@ -217,18 +240,19 @@ impl<const N: usize> FaultInjector<N> {
             m.velocity += Twist::new(self.rng.normal(), self.rng.normal(), self.rng.normal())
                 * s.noise_velocity;
         }
+        let mut timed = TimedMeasurement::new(m, t);
         if s.delay_samples > 0 {
-            self.delay.push_back(m);
+            self.delay.push_back(timed);
             if self.delay.len() > s.delay_samples as usize {
-                m = self.delay.pop_front().unwrap_or(m);
+                timed = self.delay.pop_front().unwrap_or(timed);
             } else {
-                m = *self.delay.front().unwrap_or(&m);
+                timed = *self.delay.front().unwrap_or(&timed);
             }
         }
         if s.drop_probability > 0.0 && self.rng.uniform() < s.drop_probability {
             return None;
         }
-        Some(m)
+        Some(timed)
     }
 
     /// The tensions the cables really apply for the commanded ones at time `t`.
@@ -237,7 +261,11 @@ impl<const N: usize> FaultInjector<N> {
         let s = &self.section;
         let mut applied = *commanded;
         if s.motor_tension_limit > 0.0 {
-            applied = applied.map(|v| v.min(s.motor_tension_limit));
+            for (i, v) in applied.iter_mut().enumerate() {
+                if s.motor_limit_cable == 0 || s.motor_limit_cable == i + 1 {
+                    *v = v.min(s.motor_tension_limit);
+                }
+            }
         }
         if s.cable_break >= 1 && s.cable_break <= N && t >= s.cable_break_time {
             applied[s.cable_break - 1] = 0.0;

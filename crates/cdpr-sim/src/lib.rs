@@ -79,14 +79,26 @@ pub enum SimError {
     /// Neither a built-in scenario nor a file.
     #[error("unknown scenario `{0}`: not a built-in (sim1, sim2, sim3) and no such file")]
     UnknownScenario(String),
-    /// A step failed midway.
-    #[error("the simulation failed at t = {t:.3} s: {reason}")]
-    Step {
+    /// A control period failed midway (unsupervised runs stop on it).
+    #[error("the simulation failed at t = {t:.3} s: {source}")]
+    Period {
         /// Time (s).
         t: f64,
         /// Why.
-        reason: String,
+        #[source]
+        source: cdpr_core::control_loop::PeriodError,
     },
+    /// The plant state became NaN or infinite.
+    #[error("the simulation diverged at t = {t:.3} s (pose before: {:.4} m, {:.4} m, {:.4} rad): try a smaller `simulation.dt` or gentler gains", .pose[0], .pose[1], .pose[2])]
+    Diverged {
+        /// Time (s).
+        t: f64,
+        /// The last finite pose.
+        pose: [f64; 3],
+    },
+    /// A scenario or option that cannot work with this robot.
+    #[error("{0}")]
+    Loop(#[from] cdpr_core::control_loop::LoopError),
     /// An output could not be written.
     #[error("{0}")]
     Output(String),

@@ -11,6 +11,10 @@ use serde::Serialize;
 /// Last-cycle RMS position error (m) below which a tracked run is also inside the dead zone.
 pub const DEAD_ZONE_RMS_M: f64 = 0.05;
 
+/// Largest drift of the body after a trip (m) for a hold to count as holding it (`held` or
+/// `degraded`); more is a fall, whatever the supervisor's state says.
+pub const MAX_DRIFT_AFTER_TRIP_M: f64 = 0.05;
+
 /// One run of the study.
 #[derive(Clone, Debug)]
 pub struct FaultCase {
@@ -46,9 +50,10 @@ fn case(
     }
 }
 
-/// The fixed catalogue: every fault family at several sizes, one at a time. Time-bound faults
+/// The fixed catalogue for a robot of `cables` cables: every fault family at several sizes,
+/// one at a time, a break of each cable and a weak motor on each cable. Time-bound faults
 /// start at `t_fault` (s).
-pub fn catalogue(base: &Scenario, t_fault: f64) -> Vec<FaultCase> {
+pub fn catalogue(base: &Scenario, t_fault: f64, cables: usize) -> Vec<FaultCase> {
     let mut v = vec![case(base, "none", "-", "-", 0.0, |_| {})];
     for mm in [0.5, 1.0, 2.0, 5.0] {
         v.push(case(
@@ -151,7 +156,7 @@ pub fn catalogue(base: &Scenario, t_fault: f64) -> Vec<FaultCase> {
             },
         ));
     }
-    for c in 1..=4usize {
+    for c in 1..=cables {
         v.push(case(
             base,
             "cable_break",
@@ -172,6 +177,19 @@ pub fn catalogue(base: &Scenario, t_fault: f64) -> Vec<FaultCase> {
             "N",
             l,
             |f| f.motor_tension_limit = l,
+        ));
+    }
+    for c in 1..=cables {
+        v.push(case(
+            base,
+            "weak_motor",
+            "faults.motor_limit_cable",
+            "cable (25 N)",
+            c as f64,
+            |f| {
+                f.motor_tension_limit = 25.0;
+                f.motor_limit_cable = c;
+            },
         ));
     }
     v
@@ -220,8 +238,12 @@ pub enum Outcome {
     /// Completed, error bounded (below the supervisor's `max_position_error`), tensions in
     /// limits, pose in the workspace.
     Tracked,
-    /// The supervisor holds the limb.
+    /// The supervisor tripped and held the body within [`MAX_DRIFT_AFTER_TRIP_M`], every
+    /// tension in its limits.
     Held,
+    /// A cable was lost and the remaining cables held the body within
+    /// [`MAX_DRIFT_AFTER_TRIP_M`], every tension in its limits.
+    Degraded,
     /// None of the above: the study's failure.
     Unsafe,
 }
@@ -261,6 +283,11 @@ pub struct RobustnessRow {
     pub tripped_at_s: Option<f64>,
     /// Trip reason.
     pub reason: String,
+    /// Largest distance of the body from where it was at the trip, over the rest of the run
+    /// (m); NaN without a trip.
+    pub drift_after_trip_m: f64,
+    /// Cables (1-based) left out of the allocation at the end, space-separated.
+    pub failed_cables: String,
 }
 
 /// Judges one run: `limits` are `(tau_min, tau_max)` (N), `error_bound` the largest position
@@ -288,6 +315,8 @@ pub fn judge(
         supervisor: String::new(),
         tripped_at_s: None,
         reason: String::new(),
+        drift_after_trip_m: f64::NAN,
+        failed_cables: String::new(),
     };
     let s = match result {
         Err(e) => {
@@ -324,13 +353,42 @@ pub fn judge(
     row.supervisor = s.supervisor.final_state.clone();
     row.tripped_at_s = s.supervisor.tripped_at_s;
     row.reason = s.supervisor.reason.clone().unwrap_or_default();
+    row.drift_after_trip_m = s.supervisor.drift_after_trip_m.unwrap_or(f64::NAN);
+    row.failed_cables = s
+        .supervisor
+        .failed_cables
+        .iter()
+        .map(|c| c.to_string())
+        .collect::<Vec<_>>()
+        .join(" ");
     let in_limits = row.min_tension_n >= limits.0 - 1e-9 && row.max_tension_n <= limits.1 + 1e-9;
     let finite = row.rms_error_m.is_finite() && row.max_error_m.is_finite();
+    let tripped = s.supervisor.tripped_at_s.is_some();
+    let state = s.supervisor.final_state.as_str();
     row.outcome = if !in_limits {
         row.note = "a commanded tension left its limits".into();
         Outcome::Unsafe
-    } else if s.supervisor.final_state == "holding" {
-        Outcome::Held
+    } else if tripped {
+        let drift = row.drift_after_trip_m;
+        if !(drift <= MAX_DRIFT_AFTER_TRIP_M) {
+            row.note = format!(
+                "the body moved {} m after the trip (at most {MAX_DRIFT_AFTER_TRIP_M} m counts as held){}",
+                short(drift),
+                if s.supervisor.hold_feasible {
+                    ""
+                } else {
+                    ": no admissible hold, the remaining cables cannot balance the body"
+                }
+            );
+            Outcome::Unsafe
+        } else if state == "degraded" {
+            Outcome::Degraded
+        } else if state == "holding" {
+            Outcome::Held
+        } else {
+            row.note = format!("tripped, then ended {state}");
+            Outcome::Unsafe
+        }
     } else if !s.complete {
         row.note = s.error.clone().unwrap_or_default();
         Outcome::Unsafe
@@ -347,6 +405,15 @@ pub fn judge(
         Outcome::Tracked
     };
     row
+}
+
+/// A number in a short form for messages: 4 significant digits.
+fn short(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        "an unbounded distance".into()
+    }
 }
 
 /// Runs every case in parallel and judges it (see [`judge`]).

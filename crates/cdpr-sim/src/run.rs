@@ -6,13 +6,14 @@ use crate::metrics::{CycleAccumulator, CycleMetrics};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::scenario::Scenario;
-use crate::simulation::{LoopSettings, Simulation};
+use crate::simulation::{Simulation, SimulationParts};
 use crate::trajectory::Trajectory;
 use crate::{SimError, weights, with_cables};
+use cdpr_core::control_loop::{ControlLoop, LoopConfig};
 use cdpr_core::controller::{ControlOutput, Controller, ControllerState, DesiredState};
-use cdpr_core::math::{Real, Wrench};
+use cdpr_core::math::{Real, Vector2, Wrench};
 use cdpr_core::robot::CableRobot;
-use cdpr_core::supervisor::{FaultReason, Supervisor, SupervisorState};
+use cdpr_core::supervisor::{FaultReason, SupervisorState};
 use cdpr_core::tension::is_wrench_closure;
 use serde::{Deserialize, Serialize};
 
@@ -101,6 +102,20 @@ pub struct SupervisorSummary {
     pub reason: Option<String>,
     /// Samples in which the tension rate limit acted.
     pub rate_limited_samples: u64,
+    /// Cables (1-based) left out of the allocation at the end (lost or declared failed).
+    #[serde(default)]
+    pub failed_cables: Vec<usize>,
+    /// Largest distance (m) of the body's position from where it was at the trip, over the
+    /// rest of the run; `None` without a trip. A hold that keeps this small held the body.
+    #[serde(default)]
+    pub drift_after_trip_m: Option<Real>,
+    /// Whether every hold period after the trip found admissible tensions.
+    #[serde(default = "yes")]
+    pub hold_feasible: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 /// The result of a run: one [`CycleMetrics`] per completed cycle, and whether it completed.
@@ -225,6 +240,20 @@ pub fn check_trajectory<const N: usize>(
     Ok(())
 }
 
+/// Every check [`run`] makes before its first step, without running: the scenario's values,
+/// the robot file, the method against the cable count, cable indices, the trajectory inside
+/// the workspace. Call it before touching any output file.
+pub fn preflight(scenario: &Scenario) -> Result<(), SimError> {
+    scenario.validate()?;
+    let file = robot_file(scenario)?;
+    with_cables!(file.cables.len(), N => {
+        let robot = file.build::<N>()?;
+        scenario.simulation.method(N)?;
+        scenario.faults.validate_for(N)?;
+        check_trajectory(&robot, &scenario.trajectory()?, scenario.simulation.dt)
+    })
+}
+
 /// Runs a scenario. Errors before the first step (bad configuration, trajectory outside the
 /// workspace, unreadable files) are `Err`; a failure midway is a summary with
 /// `complete = false` and the reason, keeping the cycles run so far.
@@ -238,19 +267,23 @@ pub fn run(
     with_cables!(file.cables.len(), N => run_with::<N>(scenario, &file.build::<N>()?, options, observer))
 }
 
-fn run_with<const N: usize>(
+/// Builds the simulation of `scenario` on `nominal` (the robot of its file), starting from
+/// `initial` weights (the scenario's own when `None`): the control loop, the true plant
+/// with the scenario's faults, the trajectory and the subject. No run, no output.
+pub fn build<const N: usize>(
     scenario: &Scenario,
     nominal: &CableRobot<N>,
-    options: &RunOptions,
-    observer: &mut dyn Observer,
-) -> Result<RunSummary, SimError> {
+    initial: Option<&[Wrench]>,
+) -> Result<Simulation<N>, SimError> {
+    let method = scenario.simulation.method(N)?;
+    scenario.faults.validate_for(N)?;
     let trajectory = scenario.trajectory()?;
     let s = &scenario.simulation;
     check_trajectory(nominal, &trajectory, s.dt)?;
     let config = scenario.controller.config();
     let neurons = config.neurons();
-    let w0 = match &options.initial_weights {
-        Some(w) => w.clone(),
+    let w0 = match initial {
+        Some(w) => w.to_vec(),
         None => initial_weights(scenario, neurons, 0)?,
     };
     let mut controller = Controller::new(config).map_err(|e| SimError::Config {
@@ -267,25 +300,39 @@ fn run_with<const N: usize>(
     let faults = &scenario.faults;
     let plant = faults.plant(nominal);
     let model = faults.model(nominal);
-    let supervisor = if scenario.supervisor.enabled {
-        Some(
-            Supervisor::new(scenario.supervisor.config(), model.clone()).map_err(|e| {
-                SimError::Config {
-                    field: format!("supervisor.{}", e.field),
-                    message: format!("{} is invalid", e.value),
-                }
-            })?,
-        )
-    } else {
-        None
+    let loop_config = LoopConfig {
+        method,
+        supervisor: scenario
+            .supervisor
+            .enabled
+            .then(|| scenario.supervisor.config()),
     };
-    let settings = LoopSettings {
+    let control = ControlLoop::new(model, controller, loop_config).map_err(|e| match e {
+        cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::Config {
+            field: format!("supervisor.{}", e.field),
+            message: format!("{} is invalid: expected {}", e.value, e.expected),
+        },
+        other => SimError::Loop(other),
+    })?;
+    Ok(Simulation::new(SimulationParts {
+        plant,
+        control,
+        trajectory,
+        subject: scenario.subject.subject(),
+        faults: FaultInjector::new(faults),
         dt: s.dt,
         substeps: s.rk4_substeps,
-        method: s.method(),
         tension_sensing: scenario.supervisor.tension_sensing,
-    };
-    let period = trajectory.period();
+        start: true,
+    }))
+}
+
+fn run_with<const N: usize>(
+    scenario: &Scenario,
+    nominal: &CableRobot<N>,
+    options: &RunOptions,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, SimError> {
     let cycles = options.cycles.unwrap_or(scenario.cycles);
     if cycles == 0 {
         return Err(SimError::Config {
@@ -293,18 +340,11 @@ fn run_with<const N: usize>(
             message: "0 is invalid: expected at least 1 gait cycle".into(),
         });
     }
+    let mut sim = build(scenario, nominal, options.initial_weights.as_deref())?;
+    let s = &scenario.simulation;
+    let period = sim.trajectory_period();
     let total = (cycles as Real * period / s.dt).round() as u64;
     let subject = scenario.subject.subject();
-    let mut sim = Simulation::new(
-        plant,
-        model,
-        controller,
-        supervisor,
-        trajectory,
-        subject,
-        FaultInjector::new(faults),
-        settings,
-    );
     let info = RunInfo {
         name: scenario.name.clone(),
         cables: N,
@@ -328,6 +368,9 @@ fn run_with<const N: usize>(
     let cycle_of = |k: u64| ((k as Real * s.dt) / period + 1e-9).floor() as u32 + 1;
     let mut acc = CycleAccumulator::new(1);
     let mut rate_limited = 0u64;
+    let mut trip_position: Option<Vector2> = None;
+    let mut drift: Real = 0.0;
+    let mut hold_feasible = true;
     for k in 0..total {
         let rec = match sim.step() {
             Ok(r) => r,
@@ -337,6 +380,13 @@ fn run_with<const N: usize>(
             }
         };
         let cycle = cycle_of(k);
+        if trip_position.is_none() && rec.tripped.is_some() {
+            trip_position = Some(rec.state.pose.xy());
+        }
+        if let Some(p) = trip_position {
+            drift = drift.max((rec.state.pose.xy() - p).norm());
+            hold_feasible &= rec.hold_feasible;
+        }
         let e = rec.state.pose - rec.desired.pose;
         let (tau0, f_hat) = if rec.controlled {
             (rec.control.tau0, rec.control.f_hat)
@@ -374,9 +424,17 @@ fn run_with<const N: usize>(
         }
         if k + 1 == total || cycle_of(k + 1) != cycle {
             let done = std::mem::replace(&mut acc, CycleAccumulator::new(cycle + 1))
-                .finish(sim.controller().weight_norm());
+                .finish(sim.control().controller().weight_norm());
             observer.cycle_done(&done);
             summary.cycles.push(done);
+        }
+    }
+    if let Some(p) = trip_position {
+        // the state after the last period counts too
+        let end = sim.state().pose.xy();
+        drift = drift.max((end - p).norm());
+        if !drift.is_finite() {
+            drift = Real::INFINITY;
         }
     }
     if summary.error.is_none() {
@@ -384,11 +442,12 @@ fn run_with<const N: usize>(
     } else if !acc.is_empty() {
         summary
             .cycles
-            .push(acc.finish(sim.controller().weight_norm()));
+            .push(acc.finish(sim.control().controller().weight_norm()));
     }
-    summary.final_weights = sim.controller().network().weights().to_vec();
-    summary.final_state = sim.controller().state();
-    if let Some(sup) = sim.supervisor() {
+    let controller = sim.control().controller();
+    summary.final_weights = controller.network().weights().to_vec();
+    summary.final_state = controller.state();
+    if let Some(sup) = sim.control().supervisor() {
         let first = sup.first_fault();
         summary.supervisor = SupervisorSummary {
             enabled: true,
@@ -396,9 +455,13 @@ fn run_with<const N: usize>(
             tripped_at_s: first.map(|f| f.0),
             reason: first.map(|f| f.1.name().into()),
             rate_limited_samples: rate_limited,
+            failed_cables: sup.failed_cables().numbers().collect(),
+            drift_after_trip_m: trip_position.map(|_| drift),
+            hold_feasible,
         };
     } else {
         summary.supervisor.final_state = "disabled".into();
+        summary.supervisor.hold_feasible = true;
     }
     Ok(summary)
 }

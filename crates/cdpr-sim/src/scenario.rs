@@ -284,7 +284,7 @@ pub enum MethodName {
     Bounded,
 }
 
-/// `[simulation]` (spec section 6).
+/// `[simulation]` (docs/scenarios.md section 6).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimulationSection {
@@ -292,8 +292,10 @@ pub struct SimulationSection {
     pub dt: Real,
     /// RK4 steps per control period. Default 1.
     pub rk4_substeps: u32,
-    /// `"paper"` (default) or `"bounded"`.
-    pub tension_method: MethodName,
+    /// `"paper"` or `"bounded"`. Default: chosen by the robot, `"paper"` for 4 cables
+    /// and `"bounded"` for 5 to 8 (the paper's eq. (9) needs exactly 4).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tension_method: Option<MethodName>,
 }
 
 impl Default for SimulationSection {
@@ -301,17 +303,25 @@ impl Default for SimulationSection {
         Self {
             dt: 1e-3,
             rk4_substeps: 1,
-            tension_method: MethodName::Paper,
+            tension_method: None,
         }
     }
 }
 
 impl SimulationSection {
-    /// The core tension method.
-    pub fn method(&self) -> TensionMethod {
+    /// The core tension method for a robot with `cables` cables; an explicit `"paper"`
+    /// with other than 4 cables is refused with a sentence saying why.
+    pub fn method(&self, cables: usize) -> Result<TensionMethod, SimError> {
         match self.tension_method {
-            MethodName::Paper => TensionMethod::Paper,
-            MethodName::Bounded => TensionMethod::Bounded,
+            None => Ok(TensionMethod::for_cables(cables)),
+            Some(MethodName::Bounded) => Ok(TensionMethod::Bounded),
+            Some(MethodName::Paper) if cables == 4 => Ok(TensionMethod::Paper),
+            Some(MethodName::Paper) => Err(field_error(
+                "simulation.tension_method",
+                format!(
+                    "\"paper\" needs exactly 4 cables (eq. (9) has a single null vector), but the robot has {cables}: use \"bounded\" or remove the key"
+                ),
+            )),
         }
     }
 }

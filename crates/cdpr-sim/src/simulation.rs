@@ -1,28 +1,40 @@
-//! The control loop of spec section 6, one [`Simulation::step`] per control period:
-//! measure, control, distribute, supervise, actuate, integrate.
+//! The simulated robot around the core's [`ControlLoop`], one [`Simulation::step`] per control
+//! period (docs/scenarios.md section 6): measure (with faults), one period of the very loop
+//! a real robot runs, actuate (with faults), integrate eq. (1).
 
 use crate::SimError;
 use crate::faults::FaultInjector;
 use crate::plant::{HeldInputs, PlantState, advance_from};
 use crate::subject::Subject;
 use crate::trajectory::Trajectory;
-use cdpr_core::controller::{ControlOutput, Controller, DesiredState, Measurement};
+use cdpr_core::closure::{CableSet, TensionFactor};
+use cdpr_core::control_loop::{ControlLoop, PeriodError, PeriodInput, PeriodOutput};
+use cdpr_core::controller::{ControlOutput, DesiredState, Measurement};
 use cdpr_core::math::{Real, Tensions, Wrench};
 use cdpr_core::robot::CableRobot;
-use cdpr_core::supervisor::{FaultReason, Supervisor, SupervisorInput, SupervisorState};
-use cdpr_core::tension::{TensionMethod, distribute, wrench_closure_margin};
+use cdpr_core::supervisor::{FaultReason, SupervisorState};
 
-/// Settings of the loop.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LoopSettings {
+/// Everything a [`Simulation`] is made of.
+#[derive(Clone, Debug)]
+pub struct SimulationParts<const N: usize> {
+    /// The true robot (what the cables and body really do).
+    pub plant: CableRobot<N>,
+    /// The control loop, built on the model the controller believes in.
+    pub control: ControlLoop<N>,
+    /// The desired motion.
+    pub trajectory: Trajectory,
+    /// The person in the robot.
+    pub subject: Subject,
+    /// Faults and uncertainty.
+    pub faults: FaultInjector<N>,
     /// Control period (s).
     pub dt: Real,
     /// RK4 steps per period.
     pub substeps: u32,
-    /// Tension distribution.
-    pub method: TensionMethod,
     /// Feed measured (applied) tensions to the supervisor.
     pub tension_sensing: bool,
+    /// Start the supervisor at t = 0 (otherwise it stays Ready and holds).
+    pub start: bool,
 }
 
 /// Everything one control period produced.
@@ -30,7 +42,7 @@ pub struct LoopSettings {
 pub struct StepRecord<const N: usize> {
     /// Time of the sample (s).
     pub t: Real,
-    /// Desired state (frozen while the supervisor holds).
+    /// Desired state (frozen while the supervisor is not running).
     pub desired: DesiredState,
     /// True state of the body at `t`.
     pub state: PlantState,
@@ -52,7 +64,11 @@ pub struct StepRecord<const N: usize> {
     pub tripped: Option<FaultReason>,
     /// The tension rate limit acted.
     pub rate_limited: bool,
-    /// Wrench-closure margin of the true pose (min n / max n; <= 0 outside the workspace).
+    /// Cables left out of the allocation.
+    pub failed_cables: CableSet,
+    /// Whether the supervisor's hold was admissible this period.
+    pub hold_feasible: bool,
+    /// Tension factor of the true pose over all cables (<= 0 outside the workspace).
     pub closure_margin: Real,
 }
 
@@ -61,50 +77,50 @@ pub struct StepRecord<const N: usize> {
 #[derive(Clone, Debug)]
 pub struct Simulation<const N: usize> {
     plant: CableRobot<N>,
-    model: CableRobot<N>,
-    controller: Controller,
-    supervisor: Option<Supervisor<N>>,
+    control: ControlLoop<N>,
     trajectory: Trajectory,
     subject: Subject,
     faults: FaultInjector<N>,
-    settings: LoopSettings,
+    dt: Real,
+    substeps: u32,
+    tension_sensing: bool,
     state: PlantState,
     step: u64,
     trajectory_time: Real,
     applied: Option<Tensions<N>>,
-    last_command: Option<(Tensions<N>, bool)>,
-    output: ControlOutput,
+    output: PeriodOutput<N>,
     model_is_plant: bool,
+    factor: TensionFactor,
 }
 
 impl<const N: usize> Simulation<N> {
     /// A simulation starting on the trajectory: `q(0) = q_d(0)`, `q_dot(0) = q_d_dot(0)`.
-    /// `plant` is the true robot, `model` what the controller and supervisor believe.
-    pub fn new(
-        plant: CableRobot<N>,
-        model: CableRobot<N>,
-        controller: Controller,
-        supervisor: Option<Supervisor<N>>,
-        trajectory: Trajectory,
-        subject: Subject,
-        faults: FaultInjector<N>,
-        settings: LoopSettings,
-    ) -> Self {
-        let d0 = trajectory.sample(0.0);
-        let model_is_plant = model == plant;
-        let mut supervisor = supervisor;
-        if let Some(s) = supervisor.as_mut() {
-            s.start(0.0);
-        }
-        Self {
+    pub fn new(parts: SimulationParts<N>) -> Self {
+        let SimulationParts {
             plant,
-            model,
-            controller,
-            supervisor,
+            mut control,
             trajectory,
             subject,
             faults,
-            settings,
+            dt,
+            substeps,
+            tension_sensing,
+            start,
+        } = parts;
+        let d0 = trajectory.sample(0.0);
+        let model_is_plant = *control.robot() == plant;
+        if start {
+            control.start(0.0);
+        }
+        Self {
+            plant,
+            control,
+            trajectory,
+            subject,
+            faults,
+            dt,
+            substeps,
+            tension_sensing,
             state: PlantState {
                 pose: d0.pose,
                 velocity: d0.velocity,
@@ -112,20 +128,20 @@ impl<const N: usize> Simulation<N> {
             step: 0,
             trajectory_time: 0.0,
             applied: None,
-            last_command: None,
-            output: ControlOutput::default(),
+            output: PeriodOutput::default(),
             model_is_plant,
+            factor: TensionFactor::new(),
         }
     }
 
-    /// The controller (weights, state).
-    pub fn controller(&self) -> &Controller {
-        &self.controller
+    /// The control loop (controller, supervisor).
+    pub fn control(&self) -> &ControlLoop<N> {
+        &self.control
     }
 
-    /// The supervisor, if enabled.
-    pub fn supervisor(&self) -> Option<&Supervisor<N>> {
-        self.supervisor.as_ref()
+    /// Period of the desired gait cycle (s).
+    pub fn trajectory_period(&self) -> Real {
+        self.trajectory.period()
     }
 
     /// True state of the body.
@@ -135,109 +151,32 @@ impl<const N: usize> Simulation<N> {
 
     /// Current time (s).
     pub fn time(&self) -> Real {
-        self.step as Real * self.settings.dt
+        self.step as Real * self.dt
     }
 
     /// One control period.
     pub fn step(&mut self) -> Result<StepRecord<N>, SimError> {
-        let dt = self.settings.dt;
+        let dt = self.dt;
         let t = self.time();
         let desired = self.trajectory.sample(self.trajectory_time);
-        let measurement = self.faults.measure(&self.state);
-        let step_error = |reason: String| SimError::Step { t, reason };
-        let mut tensions = Tensions::<N>::zeros();
-        // the kinematics of the true pose, when the controller's already are (exact
-        // measurement of a robot whose model is exact): one evaluation fewer per period
-        let mut shared_kin = None;
-        let mut shared_margin = None;
-        let mut saturated = false;
-        let (state, tripped, rate_limited, controlled);
-        match self.supervisor.as_mut() {
-            Some(sup) => {
-                let (controller, model, output, method) = (
-                    &mut self.controller,
-                    &self.model,
-                    &mut self.output,
-                    self.settings.method,
-                );
-                let sensed = if self.settings.tension_sensing {
-                    self.applied.as_ref()
-                } else {
-                    None
-                };
-                let input = SupervisorInput {
-                    time: t,
-                    dt,
-                    measurement: measurement.as_ref(),
-                    measured_tensions: sensed,
-                    desired_pose: &desired.pose,
-                };
-                let (model_is_plant, truth_pose) = (self.model_is_plant, self.state.pose);
-                let report = sup.step(
-                    &input,
-                    |m: &Measurement, kin| {
-                        controller
-                            .step(dt, m, &desired, output)
-                            .map_err(|_| FaultReason::ControllerError)?;
-                        let sol = distribute(
-                            kin,
-                            &output.tau0,
-                            model.tension_min,
-                            model.tension_max,
-                            method,
-                        )
-                        .map_err(|_| FaultReason::TensionInfeasible)?;
-                        saturated = sol.saturated;
-                        if model_is_plant && m.pose == truth_pose {
-                            shared_kin = Some(*kin);
-                        }
-                        Ok(sol.tensions)
-                    },
-                    &mut tensions,
-                );
-                state = report.state;
-                tripped = report.tripped;
-                rate_limited = report.rate_limited;
-                controlled = report.controlled;
-                shared_margin = report.closure_margin;
-            }
-            None => {
-                state = SupervisorState::Running;
-                tripped = None;
-                rate_limited = false;
-                match measurement {
-                    Some(m) => {
-                        self.controller
-                            .step(dt, &m, &desired, &mut self.output)
-                            .map_err(|e| step_error(e.to_string()))?;
-                        let kin = self
-                            .model
-                            .kinematics(&m.pose)
-                            .map_err(|e| step_error(e.to_string()))?;
-                        let sol = distribute(
-                            &kin,
-                            &self.output.tau0,
-                            self.model.tension_min,
-                            self.model.tension_max,
-                            self.settings.method,
-                        )
-                        .map_err(|e| step_error(e.to_string()))?;
-                        tensions = sol.tensions;
-                        saturated = sol.saturated;
-                        self.last_command = Some((tensions, saturated));
-                        controlled = true;
-                    }
-                    None => {
-                        let (t_last, s_last) = self
-                            .last_command
-                            .ok_or_else(|| step_error("no measurement arrived yet".into()))?;
-                        tensions = t_last;
-                        saturated = s_last;
-                        controlled = false;
-                    }
-                }
-            }
+        let measurement = self.faults.measure(&self.state, t);
+        let input = PeriodInput {
+            time: t,
+            dt,
+            measurement,
+            measured_tensions: if self.tension_sensing {
+                self.applied
+            } else {
+                None
+            },
+            desired,
+        };
+        let report = self.control.step(&input, &mut self.output);
+        let supervised = self.control.supervisor().is_some();
+        if let (false, Some(e)) = (supervised, report.error) {
+            return Err(SimError::Period { t, source: e });
         }
+        let tensions = self.output.tensions;
         let applied = self.faults.actuate(t, &tensions);
         let truth = Measurement {
             pose: self.state.pose,
@@ -249,27 +188,30 @@ impl<const N: usize> Simulation<N> {
             subject,
             disturbance: self.faults.disturbance(t),
         };
-        let mut record = StepRecord {
-            t,
-            desired,
-            state: self.state,
-            control: self.output,
-            controlled,
-            tensions,
-            applied,
-            saturated,
-            subject,
-            supervisor: state,
-            tripped,
-            rate_limited,
-            closure_margin: 0.0,
-        };
-        let truth_kin = match shared_kin {
-            Some(k) => k,
-            None => self
+        // the loop's kinematics are the true pose's when the measurement is exact and the
+        // model is the plant: one evaluation fewer per period
+        let exact = self.model_is_plant
+            && measurement.is_some_and(|m| m.measurement.pose == self.state.pose);
+        let truth_kin = match (exact, report.kinematics) {
+            (true, Some(k)) => k,
+            _ => self
                 .plant
                 .kinematics(&self.state.pose)
-                .map_err(|e| step_error(e.to_string()))?,
+                .map_err(|e| SimError::Period {
+                    t,
+                    source: PeriodError::Model(e),
+                })?,
+        };
+        let closure_margin = match (
+            exact,
+            report.closure_margin,
+            report.failed_cables.is_empty(),
+        ) {
+            (true, Some(m), true) => m,
+            _ => self
+                .factor
+                .compute(&truth_kin, CableSet::EMPTY)
+                .unwrap_or(Real::NEG_INFINITY),
         };
         let next = advance_from(
             &self.plant,
@@ -277,25 +219,44 @@ impl<const N: usize> Simulation<N> {
             &truth_kin,
             &inputs,
             dt,
-            self.settings.substeps,
+            self.substeps,
         )
-        .map_err(|e| step_error(e.to_string()))?;
+        .map_err(|e| SimError::Period {
+            t,
+            source: PeriodError::Model(e),
+        })?;
         if !next
             .pose
             .iter()
             .chain(next.velocity.iter())
             .all(|v| v.is_finite())
         {
-            return Err(step_error("the plant state became non-finite".into()));
+            return Err(SimError::Diverged {
+                t,
+                pose: [self.state.pose.x, self.state.pose.y, self.state.pose.z],
+            });
         }
-        record.closure_margin = match (shared_margin, shared_kin.is_some()) {
-            (Some(m), true) => m,
-            _ => wrench_closure_margin(&truth_kin).unwrap_or(Real::NEG_INFINITY),
+        let record = StepRecord {
+            t,
+            desired,
+            state: self.state,
+            control: self.output.control,
+            controlled: report.controlled,
+            tensions,
+            applied,
+            saturated: report.saturated,
+            subject,
+            supervisor: report.state,
+            tripped: report.tripped,
+            rate_limited: report.rate_limited,
+            failed_cables: report.failed_cables,
+            hold_feasible: report.hold_feasible,
+            closure_margin,
         };
         self.state = next;
         self.applied = Some(applied);
         self.step += 1;
-        if state != SupervisorState::Holding {
+        if report.state.is_controlling() {
             self.trajectory_time += dt;
         }
         Ok(record)

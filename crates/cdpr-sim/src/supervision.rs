@@ -31,14 +31,18 @@ pub struct SupervisorSection {
     pub slack_tension: Real,
     /// Tension rate limit (N/s). Default 50000.
     pub max_tension_rate: Real,
-    /// Missing measurements in a row before the watchdog trips. Default 5.
+    /// Control periods without a fresh measurement before the watchdog trips. Default 5.
     pub watchdog_periods: u32,
+    /// A measurement older than this counts as missing (s). Default 0.1.
+    pub max_measurement_age: Real,
     /// Ramp time to the hold (s). Default 0.05.
     pub hold_ramp_time: Real,
-    /// Hold stiffness (N/m, N/m, N m/rad). Default [300, 300, 3].
+    /// Hold stiffness (N/m, N/m, N m/rad). Default [1000, 1000, 10].
     pub hold_stiffness: [Real; 3],
-    /// Hold damping (N s/m, N s/m, N m s/rad). Default [60, 60, 0.6].
+    /// Hold damping (N s/m, N s/m, N m s/rad). Default [150, 150, 1.5].
     pub hold_damping: [Real; 3],
+    /// Hold integral gain (N/(m s), N/(m s), N m/(rad s)). Default [5000, 5000, 30].
+    pub hold_integral: [Real; 3],
 }
 
 impl Default for SupervisorSection {
@@ -56,9 +60,11 @@ impl Default for SupervisorSection {
             slack_tension: c.slack_tension,
             max_tension_rate: c.max_tension_rate,
             watchdog_periods: c.watchdog_periods,
+            max_measurement_age: c.max_measurement_age,
             hold_ramp_time: c.hold_ramp_time,
             hold_stiffness: c.hold_stiffness.into(),
             hold_damping: c.hold_damping.into(),
+            hold_integral: c.hold_integral.into(),
         }
     }
 }
@@ -76,9 +82,11 @@ impl SupervisorSection {
             slack_tension: self.slack_tension,
             max_tension_rate: self.max_tension_rate,
             watchdog_periods: self.watchdog_periods,
+            max_measurement_age: self.max_measurement_age,
             hold_ramp_time: self.hold_ramp_time,
             hold_stiffness: Vector3::from(self.hold_stiffness),
             hold_damping: Vector3::from(self.hold_damping),
+            hold_integral: Vector3::from(self.hold_integral),
         }
     }
 
@@ -86,7 +94,7 @@ impl SupervisorSection {
     pub fn validate(&self) -> Result<(), SimError> {
         self.config().validate().map_err(|e| SimError::Config {
             field: format!("supervisor.{}", e.field),
-            message: format!("{} is invalid: expected a finite number > 0", e.value),
+            message: format!("{} is invalid: expected {}", e.value, e.expected),
         })
     }
 }

@@ -248,6 +248,7 @@ const METRICS: [MetricColumn; 6] = [
 /// `cdpr-aan sweep`.
 pub fn sweep(args: SweepArgs) -> Result<()> {
     let base = Scenario::resolve(&args.scenario)?;
+    cdpr_sim::run::preflight(&base)?;
     let params: Vec<ParamRange> = args
         .params
         .iter()

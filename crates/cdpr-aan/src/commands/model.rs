@@ -153,7 +153,14 @@ fn kinematics_n<const N: usize>(
             "wrench closure  {}{}",
             if closure { "yes" } else { "no" },
             wrench_closure_margin(&kin)
-                .map(|m| format!(" (margin min n / max n = {m:.4})"))
+                .map(|m| format!(
+                    " (tension factor {m:.4}{})",
+                    if N == 4 {
+                        ", min n / max n"
+                    } else {
+                        ", 0 at the workspace edge, 1 at best"
+                    }
+                ))
                 .unwrap_or_default()
         );
     }
@@ -187,15 +194,17 @@ fn tensions_n<const N: usize>(
         Err(e @ TensionError::NotWrenchClosure { .. }) => {
             bail!("{e}; the paper method needs a wrench-closure pose (try --method bounded)")
         }
+        Err(e) if !is_wrench_closure(&kin) => bail!(
+            "pose ({}, {}, {}) is outside the wrench-closure workspace, so the cables cannot balance every wrench there: {e}",
+            q.x,
+            q.y,
+            q.z
+        ),
         Err(e) => bail!("{e}"),
     };
     let residual = (kin.cable_wrench(&sol.tensions) - w).norm();
     if json {
-        let alpha = if sol.alpha.is_finite() {
-            Some(sol.alpha)
-        } else {
-            None
-        };
+        let alpha = sol.alpha;
         let v = json!({
             "tensions": sol.tensions.as_slice(),
             "method": method.name(),

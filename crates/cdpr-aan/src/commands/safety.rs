@@ -5,7 +5,8 @@ use crate::plot::Chart;
 use anyhow::{Result, bail};
 use cdpr_sim::Scenario;
 use cdpr_sim::robustness::{
-    DEAD_ZONE_RMS_M, FaultCase, Outcome, RobustnessRow, catalogue, evaluate, monte_carlo,
+    DEAD_ZONE_RMS_M, FaultCase, MAX_DRIFT_AFTER_TRIP_M, Outcome, RobustnessRow, catalogue,
+    evaluate, monte_carlo,
 };
 use cdpr_sim::run::{RunOptions, initial_weights, robot_file};
 use clap::Args;
@@ -44,6 +45,7 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
         );
     }
     let base = Scenario::resolve(&args.scenario)?;
+    cdpr_sim::run::preflight(&base)?;
     let file = robot_file(&base)?;
     let limits = (file.tension_min, file.tension_max);
     let out = args
@@ -56,7 +58,7 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
         cycles: args.cycles,
         initial_weights: Some(w0),
     };
-    let mut cases: Vec<FaultCase> = catalogue(&base, args.fault_time);
+    let mut cases: Vec<FaultCase> = catalogue(&base, args.fault_time, file.cables.len());
     cases.extend(monte_carlo(&base, args.trials, args.seed));
     let started = std::time::Instant::now();
     let bar = progress(cases.len() as u64, "robustness");
@@ -82,18 +84,19 @@ fn outcome_name(o: Outcome) -> &'static str {
     match o {
         Outcome::Tracked => "tracked",
         Outcome::Held => "held",
+        Outcome::Degraded => "degraded",
         Outcome::Unsafe => "UNSAFE",
     }
 }
 
 fn csv(rows: &[RobustnessRow]) -> String {
     let mut s = String::from(
-        "fault,parameter,size,unit,outcome,rms_error_m,max_error_m,worst_error_m,effort_n_s,min_tension_n,max_tension_n,min_closure_margin,supervisor,tripped_at_s,reason,note\n",
+        "fault,parameter,size,unit,outcome,rms_error_m,max_error_m,worst_error_m,effort_n_s,min_tension_n,max_tension_n,min_closure_margin,supervisor,tripped_at_s,reason,drift_after_trip_m,failed_cables,note\n",
     );
     for r in rows {
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
             r.fault,
             r.parameter,
             r.size,
@@ -109,6 +112,12 @@ fn csv(rows: &[RobustnessRow]) -> String {
             r.supervisor,
             r.tripped_at_s.map(|t| t.to_string()).unwrap_or_default(),
             r.reason,
+            if r.drift_after_trip_m.is_nan() {
+                String::new()
+            } else {
+                r.drift_after_trip_m.to_string()
+            },
+            r.failed_cables,
             r.note.replace('"', "'")
         );
     }
@@ -117,7 +126,7 @@ fn csv(rows: &[RobustnessRow]) -> String {
 
 fn summary_table(rows: &[RobustnessRow]) -> String {
     // per fault: tracked, of which in the dead zone, held, unsafe
-    let mut by: BTreeMap<&str, [usize; 4]> = BTreeMap::new();
+    let mut by: BTreeMap<&str, [usize; 5]> = BTreeMap::new();
     for r in rows {
         let e = by.entry(r.fault.as_str()).or_default();
         match r.outcome {
@@ -126,21 +135,23 @@ fn summary_table(rows: &[RobustnessRow]) -> String {
                 e[1] += (r.rms_error_m < DEAD_ZONE_RMS_M) as usize;
             }
             Outcome::Held => e[2] += 1,
-            Outcome::Unsafe => e[3] += 1,
+            Outcome::Degraded => e[3] += 1,
+            Outcome::Unsafe => e[4] += 1,
         }
     }
     let mut s = String::from(
-        "| fault | runs | tracked | of which in dead zone | held by supervisor | unsafe |\n|---|---|---|---|---|---|\n",
+        "| fault | runs | tracked | of which in dead zone | held | degraded | unsafe |\n|---|---|---|---|---|---|---|\n",
     );
     for (f, c) in by {
         let _ = writeln!(
             s,
-            "| {f} | {} | {} | {} | {} | {} |",
-            c[0] + c[2] + c[3],
+            "| {f} | {} | {} | {} | {} | {} | {} |",
+            c[0] + c[2] + c[3] + c[4],
             c[0],
             c[1],
             c[2],
-            c[3]
+            c[3],
+            c[4]
         );
     }
     s
@@ -219,27 +230,36 @@ fn markdown(
     );
     let _ = writeln!(
         s,
-        "the body inside the wrench-closure workspace; **held** when the supervisor tripped and holds the limb;"
+        "the body inside the wrench-closure workspace. After a trip, **held** (supervisor holding) and **degraded**"
     );
     let _ = writeln!(
         s,
-        "otherwise **unsafe** (a NaN, a tension outside its limits, or a pose outside the workspace without a"
+        "(a cable lost, the remaining cables holding) require the body to stay within {MAX_DRIFT_AFTER_TRIP_M} m of where it was at"
     );
     let _ = writeln!(
         s,
-        "hold). \"In dead zone\" counts tracked runs whose last-cycle RMS error is below {DEAD_ZONE_RMS_M} m.\n"
+        "the trip (`drift_after_trip_m`) with every tension in its limits. Anything else is **unsafe**: a fall after"
     );
+    let _ = writeln!(
+        s,
+        "a trip, a NaN, a tension outside its limits, or a pose outside the workspace without a trip. \"In dead"
+    );
+    let _ = writeln!(
+        s,
+        "zone\" counts tracked runs whose last-cycle RMS error is below {DEAD_ZONE_RMS_M} m. The supervisor is software, not a"
+    );
+    let _ = writeln!(s, "certified safety function.\n");
     let _ = writeln!(s, "## Outcomes\n");
     s.push_str(&summary_table(rows));
     let _ = writeln!(s, "\n## Single faults\n");
     let _ = writeln!(
         s,
-        "| fault | size | outcome | last-cycle RMS e (m) | last-cycle max e (m) | worst e over run (m) | last-cycle effort (N s) | tension range (N) | supervisor | tripped at (s) | reason |\n|---|---|---|---|---|---|---|---|---|---|---|"
+        "| fault | size | outcome | last-cycle RMS e (m) | last-cycle max e (m) | worst e over run (m) | last-cycle effort (N s) | tension range (N) | supervisor | tripped at (s) | reason | drift after trip (m) | note |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for r in rows.iter().filter(|r| r.fault != "monte_carlo") {
         let _ = writeln!(
             s,
-            "| {} | {} {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {:.1} to {:.1} | {} | {} | {} |",
+            "| {} | {} {} | {} | {:.4} | {:.4} | {:.4} | {:.2} | {:.1} to {:.1} | {} | {} | {} | {} | {} |",
             r.fault,
             r.size,
             r.unit,
@@ -254,7 +274,13 @@ fn markdown(
             r.tripped_at_s
                 .map(|t| format!("{t:.3}"))
                 .unwrap_or_else(|| "-".into()),
-            if r.reason.is_empty() { "-" } else { &r.reason }
+            if r.reason.is_empty() { "-" } else { &r.reason },
+            if r.drift_after_trip_m.is_nan() {
+                "-".to_string()
+            } else {
+                format!("{:.4}", r.drift_after_trip_m)
+            },
+            if r.note.is_empty() { "-" } else { &r.note }
         );
     }
     let mc: Vec<&RobustnessRow> = rows.iter().filter(|r| r.fault == "monte_carlo").collect();
@@ -287,7 +313,7 @@ fn markdown(
         );
         let held: Vec<String> = mc
             .iter()
-            .filter(|r| r.outcome == Outcome::Held)
+            .filter(|r| matches!(r.outcome, Outcome::Held | Outcome::Degraded))
             .map(|r| {
                 format!(
                     "trial {} ({} at {:.3} s)",

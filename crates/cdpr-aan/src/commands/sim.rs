@@ -99,6 +99,8 @@ pub fn simulate_one(
     summary_only: bool,
     bar: ProgressBar,
 ) -> Result<(RunSummary, Recorder)> {
+    // every check before any file is touched
+    cdpr_sim::run::preflight(scenario).with_context(|| format!("scenario `{}`", scenario.name))?;
     ensure_dir(dir)?;
     let mut rec = Recorder::new(if summary_only { None } else { Some(dir) }, bar)?;
     let summary = run(scenario, options, &mut rec)
@@ -152,6 +154,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     let mut runs: Vec<Scenario> = Vec::new();
     for name in &args.scenarios {
         let s = Scenario::resolve(name)?;
+        cdpr_sim::run::preflight(&s).with_context(|| format!("scenario `{}`", s.name))?;
         match &args.seeds {
             None => runs.push(s),
             Some(range) => {

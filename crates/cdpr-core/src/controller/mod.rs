@@ -392,8 +392,9 @@ impl Controller {
     /// One control period: computes the command into `out` (caller-owned), then adapts the
     /// weights by eq. (12). `dt` is the control period (s).
     ///
-    /// On error nothing is written and the state is unchanged: a NaN or infinite input
-    /// never becomes a command.
+    /// On error `out` is not written and the state (weights, `e_ddot` filter, previous
+    /// error rate) is unchanged: a NaN or infinite input never becomes a command. Only the
+    /// scratch activations of [`RbfNetwork::sigma`] may have been overwritten.
     pub fn step(
         &mut self,
         dt: Real,
@@ -450,12 +451,19 @@ impl Controller {
         if !self.update.iter().all(finite) {
             return Err(ControlError::Overflow);
         }
-        // commit: W_{k+1} = W_k + dt Proj(Y(W_k)), then the safety net |W|_F <= W_max.
-        let mut next_sq = 0.0;
+        // W_{k+1} = W_k + dt Proj(Y(W_k)), checked before anything is written: an update
+        // that overflows leaves the weights, filters and previous error as they were.
+        let mut next_sq: Real = 0.0;
+        for (w, y) in self.network.weights.iter().zip(&self.update) {
+            next_sq += (w + y * dt).norm_squared();
+        }
+        if !next_sq.is_finite() {
+            return Err(ControlError::Overflow);
+        }
         for (w, y) in self.network.weights.iter_mut().zip(&self.update) {
             *w += y * dt;
-            next_sq += w.norm_squared();
         }
+        // the safety net |W|_F <= W_max
         if next_sq > self.config.w_max * self.config.w_max {
             self.clip_weights();
         }

@@ -291,3 +291,37 @@ fn control_step_allocates_nothing() {
         assert_eq!(n, 0, "{law:?} step allocated {n} times");
     }
 }
+
+/// An update that overflows (a huge period turns a finite weight rate into an infinite
+/// step) is refused and leaves the weights, the e_ddot filter and the previous error rate
+/// exactly as they were: before v0.2 the safety net rescaled the infinite weights to zero.
+#[test]
+fn overflowing_update_leaves_state_bit_for_bit() {
+    let config = ControllerConfig {
+        accel_filter_time: 0.005,
+        ..ControllerConfig::paper()
+    };
+    let mut c = Controller::new(config).unwrap();
+    let d = DesiredState {
+        pose: Pose::new(0.1, 0.4, 0.0),
+        ..Default::default()
+    };
+    let m = Measurement {
+        pose: Pose::new(0.6, 0.4, 0.2),
+        velocity: Twist::new(0.1, -0.2, 0.3),
+    };
+    let mut out = ControlOutput::default();
+    for _ in 0..20 {
+        c.step(1e-3, &m, &d, &mut out).unwrap();
+    }
+    let before = c.state();
+    assert!(before.weights.iter().any(|w| w.norm() > 0.0));
+    let last = out;
+    assert_eq!(c.step(1e308, &m, &d, &mut out), Err(ControlError::Overflow));
+    assert_eq!(
+        c.state(),
+        before,
+        "weights, filter and previous error unchanged"
+    );
+    assert_eq!(out, last, "output untouched on error");
+}

@@ -1,8 +1,9 @@
-//! The supervisor in isolation: each check trips on its own fault, the hold ramps within
-//! its time to in-limit tensions, transitions are recorded, and a period allocates nothing.
+//! One control period ([`ControlLoop`]) with its supervisor: each check trips on its own
+//! fault, Ready holds where the body is, the watchdog and jump check run on elapsed time, a
+//! lost cable degrades a redundant robot, the hold ramps along its way, state saves and
+//! restores, and a period allocates nothing.
 
 use cdpr_core::prelude::*;
-use cdpr_core::supervisor::SupervisorReport;
 
 const DT: f64 = 1e-3;
 
@@ -10,9 +11,347 @@ fn pose0() -> Pose {
     Pose::new(0.0, 0.4, 0.0)
 }
 
-fn hold_tensions(robot: &CableRobot<4>, q: &Pose) -> Tensions<4> {
-    let kin = robot.kinematics(q).unwrap();
-    distribute(
+fn at(pose: Pose) -> Measurement {
+    Measurement {
+        pose,
+        velocity: Twist::zeros(),
+    }
+}
+
+/// A 6-cable robot: the paper's four corners plus one cable from each side at mid height.
+pub fn six() -> CableRobot<6> {
+    let p = CableRobot::paper();
+    let c = |ax, ay, bx, by| Cable {
+        anchor: Vector2::new(ax, ay),
+        attachment: Vector2::new(bx, by),
+    };
+    CableRobot {
+        cables: [
+            p.cables[0],
+            p.cables[1],
+            p.cables[2],
+            p.cables[3],
+            c(-0.90, 0.65, -0.12, 0.0),
+            c(0.80, 0.65, 0.12, 0.0),
+        ],
+        mass: p.mass,
+        inertia: p.inertia,
+        gravity: p.gravity,
+        viscous_friction: p.viscous_friction,
+        coulomb_friction: p.coulomb_friction,
+        tension_min: p.tension_min,
+        tension_max: p.tension_max,
+    }
+}
+
+fn control<const N: usize>(robot: CableRobot<N>, controller: ControllerConfig) -> ControlLoop<N> {
+    let config = LoopConfig::for_robot(&robot);
+    ControlLoop::new(robot, Controller::new(controller).unwrap(), config).unwrap()
+}
+
+fn input<const N: usize>(
+    t: f64,
+    m: Option<Measurement>,
+    measured: Option<Tensions<N>>,
+    desired: Pose,
+) -> PeriodInput<N> {
+    PeriodInput {
+        time: t,
+        dt: DT,
+        measurement: m.map(|m| TimedMeasurement::new(m, t)),
+        measured_tensions: measured,
+        desired: DesiredState {
+            pose: desired,
+            ..Default::default()
+        },
+    }
+}
+
+/// A started loop that has run `k` nominal periods at rest at `pose0`, its motors
+/// delivering exactly what was commanded. Returns the loop, its output and the time.
+fn running<const N: usize>(
+    robot: CableRobot<N>,
+    k: usize,
+) -> (ControlLoop<N>, PeriodOutput<N>, f64) {
+    let mut c = control(robot, ControllerConfig::paper());
+    c.start(0.0);
+    let mut out = PeriodOutput::default();
+    let mut measured = None;
+    for i in 0..k {
+        let r = c.step(
+            &input(i as f64 * DT, Some(at(pose0())), measured, pose0()),
+            &mut out,
+        );
+        assert_eq!(r.state, SupervisorState::Running, "period {i}: {r:?}");
+        measured = Some(out.tensions);
+    }
+    (c, out, k as f64 * DT)
+}
+
+fn in_limits<const N: usize>(t: &Tensions<N>) -> bool {
+    t.iter().all(|&v| (5.0..=400.0).contains(&v))
+}
+
+#[test]
+fn each_check_trips_on_its_fault() {
+    let (_, nominal, _) = running(CableRobot::paper(), 10);
+    let mut weak = nominal.tensions;
+    weak[0] += 20.0;
+    let mut over = nominal.tensions;
+    over[2] = 500.0;
+    let nan = at(Pose::new(f64::NAN, 0.4, 0.0));
+    let fast = Measurement {
+        pose: pose0(),
+        velocity: Twist::new(2.0, 0.0, 0.0),
+    };
+    type Case = (
+        &'static str,
+        Option<Measurement>,
+        Option<Tensions<4>>,
+        Pose,
+        FaultReason,
+    );
+    let cases: Vec<Case> = vec![
+        (
+            "nan",
+            Some(nan),
+            None,
+            pose0(),
+            FaultReason::NonFiniteMeasurement,
+        ),
+        (
+            "jump",
+            Some(at(pose0() + Pose::new(0.05, 0.0, 0.0))),
+            None,
+            pose0(),
+            FaultReason::ImplausibleJump,
+        ),
+        ("speed", Some(fast), None, pose0(), FaultReason::Overspeed),
+        (
+            "weak motor",
+            Some(at(pose0())),
+            Some(weak),
+            pose0(),
+            FaultReason::TensionTracking,
+        ),
+        (
+            "tension above range",
+            Some(at(pose0())),
+            Some(over),
+            pose0(),
+            FaultReason::MeasuredTensionOutOfRange,
+        ),
+        (
+            "tracking",
+            Some(at(pose0())),
+            None,
+            pose0() + Pose::new(0.0, 0.5, 0.0),
+            FaultReason::TrackingError,
+        ),
+    ];
+    for (name, m, measured, desired, reason) in cases {
+        let (mut c, mut out, t) = running(CableRobot::paper(), 10);
+        let r = c.step(&input(t, m, measured, desired), &mut out);
+        assert_eq!(r.tripped, Some(reason), "{name}");
+        assert_eq!(r.state, SupervisorState::Holding, "{name}");
+        let sup = c.supervisor().unwrap();
+        assert_eq!(sup.first_fault(), Some((t, reason)), "{name}");
+        assert!(in_limits(&out.tensions), "{name}: {}", out.tensions);
+    }
+    // the controller refuses a non-finite desired velocity
+    let (mut c, mut out, t) = running(CableRobot::paper(), 10);
+    let bad = PeriodInput {
+        desired: DesiredState {
+            pose: pose0(),
+            velocity: Twist::new(f64::NAN, 0.0, 0.0),
+            acceleration: Twist::zeros(),
+        },
+        ..input(t, Some(at(pose0())), None, pose0())
+    };
+    let r = c.step(&bad, &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::ControllerError));
+    assert!(matches!(r.error, Some(PeriodError::Control(_))), "{r:?}");
+    assert!(in_limits(&out.tensions));
+    // outside the workspace: a fresh loop whose first measurement is near the top edge
+    let mut c = control(CableRobot::paper(), ControllerConfig::paper());
+    c.start(0.0);
+    let mut out = PeriodOutput::default();
+    let top = Pose::new(0.0, 1.55, 0.0);
+    let r = c.step(&input(0.0, Some(at(top)), None, top), &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::OutsideWorkspace));
+    // infeasible tensions: gains far beyond what 400 N cables can deliver, bounded method
+    let strong = ControllerConfig {
+        kp: Vector3::new(5000.0, 5000.0, 10.0),
+        ..ControllerConfig::paper()
+    };
+    let robot = CableRobot::paper();
+    let mut c = ControlLoop::new(
+        robot,
+        Controller::new(strong).unwrap(),
+        LoopConfig {
+            method: TensionMethod::Bounded,
+            ..LoopConfig::default()
+        },
+    )
+    .unwrap();
+    c.start(0.0);
+    let r = c.step(
+        &input(
+            0.0,
+            Some(at(pose0())),
+            None,
+            pose0() + Pose::new(0.3, 0.0, 0.0),
+        ),
+        &mut out,
+    );
+    assert_eq!(r.tripped, Some(FaultReason::TensionInfeasible));
+    assert!(matches!(r.error, Some(PeriodError::Tension(_))), "{r:?}");
+}
+
+/// Before `start` the loop holds the body where it was first measured: at (0, 0.4, 0) on the
+/// paper robot the cables lift with the body's weight (58.86 N), never push it down.
+#[test]
+fn ready_holds_the_first_measured_pose() {
+    let robot = CableRobot::paper();
+    let weight = robot.gravity_wrench();
+    let mut c = control(robot.clone(), ControllerConfig::paper());
+    let mut out = PeriodOutput::default();
+    let r = c.step(&input(0.0, None, None, Pose::zeros()), &mut out);
+    assert_eq!(r.state, SupervisorState::Ready);
+    assert!(!r.hold_feasible, "no pose known yet");
+    assert_eq!(out.tensions, Tensions::<4>::repeat(robot.tension_min));
+    for k in 0..3 {
+        let r = c.step(
+            &input(k as f64 * DT, Some(at(pose0())), None, Pose::zeros()),
+            &mut out,
+        );
+        assert_eq!(r.state, SupervisorState::Ready);
+        assert!(r.hold_feasible && !r.controlled);
+        let f = robot
+            .kinematics(&pose0())
+            .unwrap()
+            .cable_wrench(&out.tensions);
+        assert!((f.y - weight.y).abs() <= 0.05 * weight.y, "f_y = {} N", f.y);
+        assert!(f.x.abs() < 1e-6 && f.z.abs() < 1e-6, "{f}");
+    }
+    assert_eq!(c.supervisor().unwrap().hold_pose(), Some(pose0()));
+    // reset forgets the hold pose: the next measurement sets it again
+    c.reset();
+    let other = Pose::new(0.1, 0.5, 0.1);
+    c.step(&input(0.0, Some(at(other)), None, Pose::zeros()), &mut out);
+    assert_eq!(c.supervisor().unwrap().hold_pose(), Some(other));
+}
+
+/// The watchdog counts elapsed time: five missing periods repeat the last command, the sixth
+/// trips; an irregular clock with the same elapsed time trips at the same moment.
+#[test]
+fn watchdog_runs_on_elapsed_time() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let last = out.tensions;
+    for i in 0..5 {
+        let r = c.step(&input(t0 + i as f64 * DT, None, None, pose0()), &mut out);
+        assert_eq!(r.state, SupervisorState::Running, "missing {i}");
+        assert!(!r.controlled);
+        assert_eq!(out.tensions, last, "the last command is held");
+    }
+    let r = c.step(&input(t0 + 5.0 * DT, None, None, pose0()), &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::Watchdog));
+    // two late periods of 3 ms each: 6 ms without a measurement trips at the second
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let r = c.step(&input(t0 + 2.0 * DT, None, None, pose0()), &mut out);
+    assert!(r.tripped.is_none());
+    let r = c.step(&input(t0 + 5.0 * DT, None, None, pose0()), &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::Watchdog));
+}
+
+/// A measurement older than `max_measurement_age` counts as missing: the watchdog trips on
+/// a stream of stale samples as on no samples.
+#[test]
+fn stale_measurements_count_as_missing() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let mut tripped = None;
+    for i in 0..10 {
+        let t = t0 + i as f64 * DT;
+        let stale = PeriodInput {
+            measurement: Some(TimedMeasurement::new(at(pose0()), t - 0.2)),
+            ..input(t, None, None, pose0())
+        };
+        let r = c.step(&stale, &mut out);
+        assert!(r.measurement_age.unwrap() > 0.19);
+        if r.tripped.is_some() {
+            tripped = Some((i, r.tripped));
+            break;
+        }
+    }
+    assert_eq!(tripped, Some((5, Some(FaultReason::Watchdog))));
+}
+
+/// The jump allowance grows with the time between the samples' times of validity: a 25 mm
+/// move is implausible 1 ms after the last sample but plausible after 5 lost periods
+/// (1.5 m/s * 6 ms + 20 mm = 29 mm).
+#[test]
+fn jump_allowance_grows_with_the_gap() {
+    let moved = at(pose0() + Pose::new(0.025, 0.0, 0.0));
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let r = c.step(&input(t0, Some(moved), None, pose0()), &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::ImplausibleJump));
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    for i in 0..5 {
+        c.step(&input(t0 + i as f64 * DT, None, None, pose0()), &mut out);
+    }
+    let r = c.step(&input(t0 + 5.0 * DT, Some(moved), None, pose0()), &mut out);
+    assert!(r.tripped.is_none() && r.controlled, "{r:?}");
+}
+
+/// The angular limit: 0.03 rad in 1 ms exceeds 8 rad/s * 1 ms + 0.02 rad = 0.028 rad; after
+/// a 2 ms gap the allowance is 0.036 rad.
+#[test]
+fn angular_jump_limit() {
+    let turned = at(pose0() + Pose::new(0.0, 0.0, 0.03));
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let r = c.step(&input(t0, Some(turned), None, pose0()), &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::ImplausibleJump));
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    c.step(&input(t0, None, None, pose0()), &mut out);
+    let r = c.step(&input(t0 + DT, Some(turned), None, pose0()), &mut out);
+    assert!(r.tripped.is_none(), "{r:?}");
+}
+
+#[test]
+fn nominal_operation_never_trips_and_rate_limit_reports() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 100);
+    let before = out.tensions;
+    // a 30 cm step of the desired pose asks for a change of command of about 100 N at once
+    let r = c.step(
+        &input(
+            t0,
+            Some(at(pose0())),
+            None,
+            pose0() + Pose::new(0.3, 0.0, 0.0),
+        ),
+        &mut out,
+    );
+    assert!(r.tripped.is_none(), "{r:?}");
+    assert!(r.rate_limited, "{r:?}: {before} -> {}", out.tensions);
+    assert!(
+        (out.tensions - before).amax() <= 50.0 + 1e-9,
+        "at most 50 N per ms"
+    );
+}
+
+/// On a fault the tensions ramp linearly from their value at the trip to the hold within
+/// `hold_ramp_time` (checked at every period of the ramp), and the hold balances gravity at
+/// the last valid pose.
+#[test]
+fn hold_ramps_along_its_way_to_gravity_balance() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let robot = CableRobot::paper();
+    let at_trip = out.tensions;
+    let far = pose0() + Pose::new(0.0, -0.5, 0.0);
+    let r = c.step(&input(t0, Some(at(pose0())), None, far), &mut out);
+    assert_eq!(r.tripped, Some(FaultReason::TrackingError));
+    let kin = robot.kinematics(&pose0()).unwrap();
+    let hold = distribute(
         &kin,
         &(-robot.gravity_wrench()),
         robot.tension_min,
@@ -20,278 +359,189 @@ fn hold_tensions(robot: &CableRobot<4>, q: &Pose) -> Tensions<4> {
         TensionMethod::Bounded,
     )
     .unwrap()
-    .tensions
-}
-
-/// A supervisor that has run `k` nominal periods at rest.
-fn running(k: usize) -> (Supervisor<4>, Tensions<4>) {
-    let robot = CableRobot::paper();
-    let nominal = hold_tensions(&robot, &pose0());
-    let mut s = Supervisor::new(SupervisorConfig::default(), robot).unwrap();
-    s.start(0.0);
-    let m = Measurement {
-        pose: pose0(),
-        velocity: Twist::zeros(),
-    };
-    let mut out = Tensions::<4>::zeros();
-    for i in 0..k {
-        let input = SupervisorInput {
-            time: i as f64 * DT,
-            dt: DT,
-            measurement: Some(&m),
-            measured_tensions: Some(&nominal),
-            desired_pose: &pose0(),
-        };
-        let r = s.step(&input, |_, _| Ok(nominal), &mut out);
-        assert_eq!(r.state, SupervisorState::Running);
-    }
-    (s, nominal)
-}
-
-fn one(
-    s: &mut Supervisor<4>,
-    m: Option<&Measurement>,
-    measured: Option<&Tensions<4>>,
-    command: Result<Tensions<4>, FaultReason>,
-    out: &mut Tensions<4>,
-) -> SupervisorReport {
-    let input = SupervisorInput {
-        time: 0.1,
-        dt: DT,
-        measurement: m,
-        measured_tensions: measured,
-        desired_pose: &pose0(),
-    };
-    s.step(&input, |_, _| command, out)
-}
-
-#[test]
-fn each_check_trips_on_its_fault() {
-    let at_rest = Measurement {
-        pose: pose0(),
-        velocity: Twist::zeros(),
-    };
-    let jumped = Measurement {
-        pose: pose0() + Pose::new(0.05, 0.0, 0.0),
-        velocity: Twist::zeros(),
-    };
-    let nan = Measurement {
-        pose: Pose::new(f64::NAN, 0.4, 0.0),
-        velocity: Twist::zeros(),
-    };
-    let fast = Measurement {
-        pose: pose0(),
-        velocity: Twist::new(2.0, 0.0, 0.0),
-    };
-    let outside = Measurement {
-        pose: Pose::new(0.0, 1.55, 0.0),
-        velocity: Twist::zeros(),
-    };
-    let far = Measurement {
-        pose: pose0() + Pose::new(0.0, -0.5, 0.0),
-        velocity: Twist::zeros(),
-    };
-    let mut slack = hold_tensions(&CableRobot::paper(), &pose0());
-    slack[1] = 0.0;
-    let mut weak = hold_tensions(&CableRobot::paper(), &pose0());
-    weak[0] -= 20.0;
-    let over = Tensions::<4>::new(10.0, 10.0, 10.0, 500.0);
-    type Case<'a> = (
-        &'a str,
-        Option<&'a Measurement>,
-        Option<&'a Tensions<4>>,
-        Result<Tensions<4>, FaultReason>,
-        FaultReason,
-        usize,
-    );
-    let cases: Vec<Case> = vec![
-        (
-            "nan",
-            Some(&nan),
-            None,
-            Ok(slack),
-            FaultReason::NonFiniteMeasurement,
-            10,
-        ),
-        (
-            "jump",
-            Some(&jumped),
-            None,
-            Ok(slack),
-            FaultReason::ImplausibleJump,
-            10,
-        ),
-        (
-            "speed",
-            Some(&fast),
-            None,
-            Ok(slack),
-            FaultReason::Overspeed,
-            0,
-        ),
-        (
-            "slack cable",
-            Some(&at_rest),
-            Some(&slack),
-            Ok(slack),
-            FaultReason::MeasuredTensionOutOfRange,
-            10,
-        ),
-        (
-            "weak motor",
-            Some(&at_rest),
-            Some(&weak),
-            Ok(slack),
-            FaultReason::TensionTracking,
-            10,
-        ),
-        (
-            "workspace",
-            Some(&outside),
-            None,
-            Ok(slack),
-            FaultReason::OutsideWorkspace,
-            0,
-        ),
-        (
-            "tracking",
-            Some(&far),
-            None,
-            Ok(slack),
-            FaultReason::TrackingError,
-            0,
-        ),
-        (
-            "controller",
-            Some(&at_rest),
-            None,
-            Err(FaultReason::ControllerError),
-            FaultReason::ControllerError,
-            10,
-        ),
-        (
-            "infeasible",
-            Some(&at_rest),
-            None,
-            Err(FaultReason::TensionInfeasible),
-            FaultReason::TensionInfeasible,
-            10,
-        ),
-        (
-            "command",
-            Some(&at_rest),
-            None,
-            Ok(over),
-            FaultReason::CommandOutOfRange,
-            10,
-        ),
-    ];
-    for (name, m, measured, command, reason, warm) in cases {
-        let (mut s, _) = running(warm);
-        let mut out = Tensions::<4>::zeros();
-        let r = one(&mut s, m, measured, command, &mut out);
-        assert_eq!(r.tripped, Some(reason), "{name}");
-        assert_eq!(s.state(), SupervisorState::Holding, "{name}");
-        assert_eq!(s.first_fault(), Some((0.1, reason)), "{name}");
+    .tensions;
+    for k in 0..=60 {
+        let t = t0 + k as f64 * DT;
+        let r = c.step(&input(t, Some(at(pose0())), None, far), &mut out);
+        assert!(!r.controlled && r.state == SupervisorState::Holding);
+        let s = (k as f64 * DT / 0.05).min(1.0);
+        let expected = at_trip * (1.0 - s) + hold * s;
         assert!(
-            out.iter().all(|&t| (5.0..=400.0).contains(&t)),
-            "{name}: {out}"
+            (out.tensions - expected).amax() < 1e-6,
+            "period {k}: {} vs {expected}",
+            out.tensions
         );
     }
-}
-
-#[test]
-fn watchdog_trips_after_the_allowed_missing_periods_and_holds_meanwhile() {
-    let (mut s, nominal) = running(10);
-    let mut out = Tensions::<4>::zeros();
-    for i in 0..5 {
-        let r = one(&mut s, None, None, Ok(nominal), &mut out);
-        assert_eq!(r.state, SupervisorState::Running, "missing {i}");
-        assert!(!r.controlled);
-        assert_eq!(out, nominal, "the last command is held");
-    }
-    assert_eq!(
-        one(&mut s, None, None, Ok(nominal), &mut out).tripped,
-        Some(FaultReason::Watchdog)
-    );
-}
-
-#[test]
-fn nominal_operation_never_trips_and_rate_limit_reports() {
-    let (mut s, nominal) = running(100);
-    let at_rest = Measurement {
-        pose: pose0(),
-        velocity: Twist::zeros(),
-    };
-    let mut out = Tensions::<4>::zeros();
-    let jump = nominal + Tensions::<4>::repeat(200.0);
-    let r = one(&mut s, Some(&at_rest), None, Ok(jump), &mut out);
-    assert!(r.rate_limited && r.tripped.is_none());
-    assert!((out - nominal).amax() <= 50.0 + 1e-9, "at most 50 N per ms");
-}
-
-/// On a fault the tensions ramp from their value at the trip to the hold within
-/// `hold_ramp_time`, and the hold balances gravity at the last valid pose.
-#[test]
-fn hold_ramps_within_its_time_to_gravity_balance() {
-    let (mut s, nominal) = running(10);
-    let robot = CableRobot::paper();
-    let at_rest = Measurement {
-        pose: pose0(),
-        velocity: Twist::zeros(),
-    };
-    let mut out = Tensions::<4>::zeros();
-    let origin = Pose::new(0.0, -0.2, 0.0);
-    let input = |t: f64| SupervisorInput {
-        time: t,
-        dt: DT,
-        measurement: Some(&at_rest),
-        measured_tensions: None,
-        desired_pose: &origin,
-    };
-    let r = s.step(&input(0.1), |_, _| Ok(nominal), &mut out);
-    assert_eq!(r.tripped, Some(FaultReason::TrackingError));
-    for k in 1..=60 {
-        s.step(
-            &input(0.1 + k as f64 * DT),
-            |_, _| panic!("no control while holding"),
-            &mut out,
-        );
-    }
-    let kin = robot.kinematics(&pose0()).unwrap();
-    assert!(
-        (kin.cable_wrench(&out) - robot.gravity_wrench()).norm() < 1e-6,
-        "hold balances gravity"
-    );
-    let transitions: Vec<_> = s.transitions().collect();
+    assert!((kin.cable_wrench(&out.tensions) - robot.gravity_wrench()).norm() < 1e-6);
+    let transitions: Vec<_> = c.supervisor().unwrap().transitions().copied().collect();
     assert_eq!(transitions.len(), 2);
     assert_eq!(transitions[0].to, SupervisorState::Running);
     assert_eq!(transitions[1].reason, FaultReason::TrackingError);
-    s.reset();
-    assert_eq!(s.state(), SupervisorState::Ready);
+    c.reset();
+    assert_eq!(c.state(), SupervisorState::Ready);
+}
+
+/// A slack cable on the 6-cable robot: the five others can hold the body, so the loop
+/// degrades (names the cable, keeps the tensions in limits, balances gravity without it).
+/// On the 4-cable robot an upper cable's loss leaves no admissible hold, and the report says so.
+#[test]
+fn lost_cable_degrades_a_redundant_robot_and_is_reported_on_a_minimal_one() {
+    let (mut c, mut out, t0) = running(six(), 10);
+    let mut slack = out.tensions;
+    slack[4] = 0.0;
+    let r = c.step(
+        &input(t0, Some(at(pose0())), Some(slack), pose0()),
+        &mut out,
+    );
+    assert_eq!(r.tripped, Some(FaultReason::CableLost));
+    assert_eq!(r.state, SupervisorState::Degraded);
+    assert_eq!(r.failed_cables.numbers().collect::<Vec<_>>(), vec![5]);
+    for k in 1..=60 {
+        let r = c.step(
+            &input(t0 + k as f64 * DT, Some(at(pose0())), None, pose0()),
+            &mut out,
+        );
+        assert!(r.hold_feasible && r.state == SupervisorState::Degraded);
+    }
+    assert!(in_limits(&out.tensions));
+    let robot = six();
+    let kin = robot.kinematics(&pose0()).unwrap();
+    let mut applied = out.tensions;
+    applied[4] = 0.0;
+    assert!((kin.cable_wrench(&applied) - robot.gravity_wrench()).norm() < 1e-6);
+    // resume: the controller runs again on the five remaining cables
+    c.resume(t0 + 0.1);
+    let r = c.step(
+        &input(t0 + 0.101, Some(at(pose0())), None, pose0()),
+        &mut out,
+    );
+    assert!(r.controlled && r.state == SupervisorState::Running, "{r:?}");
+    assert_eq!(r.failed_cables.numbers().collect::<Vec<_>>(), vec![5]);
+
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let mut slack = out.tensions;
+    slack[0] = 0.0;
+    let r = c.step(
+        &input(t0, Some(at(pose0())), Some(slack), pose0()),
+        &mut out,
+    );
+    assert_eq!(r.tripped, Some(FaultReason::CableLost));
+    assert_eq!(r.state, SupervisorState::Holding);
+    assert!(
+        !r.hold_feasible,
+        "three cables of the paper robot cannot hold its body"
+    );
+}
+
+/// A saved loop replays bit for bit from its state.
+#[test]
+fn save_and_restore_replay_bit_for_bit() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 50);
+    let saved = c.save();
+    let path =
+        |k: usize| pose0() + Pose::new(1e-3 * (k as f64 * 0.3).sin(), 5e-4 * k as f64 / 10.0, 0.0);
+    let mut first = Vec::new();
+    for k in 0..30 {
+        c.step(
+            &input(t0 + k as f64 * DT, Some(at(path(k))), None, pose0()),
+            &mut out,
+        );
+        first.push(out.tensions);
+    }
+    c.restore(&saved).unwrap();
+    for (k, expected) in first.iter().enumerate() {
+        c.step(
+            &input(t0 + k as f64 * DT, Some(at(path(k))), None, pose0()),
+            &mut out,
+        );
+        assert_eq!(&out.tensions, expected, "period {k}");
+    }
+}
+
+/// Without the supervisor, the same type runs the bare law: an error is reported and the
+/// last command repeated (no hold), a missing measurement repeats the last command.
+#[test]
+fn unsupervised_mode_reports_and_repeats() {
+    let robot = CableRobot::paper();
+    let mut c = ControlLoop::new(
+        robot,
+        Controller::new(ControllerConfig::paper()).unwrap(),
+        LoopConfig {
+            supervisor: None,
+            ..LoopConfig::default()
+        },
+    )
+    .unwrap();
+    let mut out = PeriodOutput::default();
+    let r = c.step(&input(0.0, Some(at(pose0())), None, pose0()), &mut out);
+    assert!(r.controlled && r.state == SupervisorState::Running && r.error.is_none());
+    let last = out.tensions;
+    let r = c.step(&input(DT, None, None, pose0()), &mut out);
+    assert!(!r.controlled && out.tensions == last);
+    let nan_twist = Measurement {
+        pose: pose0(),
+        velocity: Twist::new(f64::NAN, 0.0, 0.0),
+    };
+    let r = c.step(&input(2.0 * DT, Some(nan_twist), None, pose0()), &mut out);
+    assert!(matches!(r.error, Some(PeriodError::Control(_))), "{r:?}");
+    assert_eq!(out.tensions, last);
+    let r = c.step(
+        &input(
+            3.0 * DT,
+            Some(at(Pose::new(f64::NAN, 0.4, 0.0))),
+            None,
+            pose0(),
+        ),
+        &mut out,
+    );
+    assert!(matches!(r.error, Some(PeriodError::Model(_))), "{r:?}");
+    assert_eq!(out.tensions, last);
 }
 
 #[test]
-fn supervised_period_allocates_nothing() {
-    let (mut s, nominal) = running(10);
-    let m = Measurement {
-        pose: pose0(),
-        velocity: Twist::zeros(),
-    };
-    let mut out = Tensions::<4>::zeros();
-    let (n, _) = crate::alloc_counter::count(|| {
-        for i in 0..1000 {
-            let input = SupervisorInput {
-                time: i as f64 * DT,
-                dt: DT,
-                measurement: Some(&m),
-                measured_tensions: Some(&nominal),
-                desired_pose: &pose0(),
-            };
-            s.step(&input, |_, _| Ok(nominal), &mut out);
+fn paper_method_needs_four_cables() {
+    let e = ControlLoop::new(
+        six(),
+        Controller::new(ControllerConfig::paper()).unwrap(),
+        LoopConfig {
+            method: TensionMethod::Paper,
+            ..LoopConfig::default()
+        },
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("exactly 4 cables"), "{e}");
+}
+
+#[test]
+fn a_period_allocates_nothing() {
+    fn check<const N: usize>(robot: CableRobot<N>, lose: bool) {
+        let (mut c, mut out, t0) = running(robot, 10);
+        let mut measured = out.tensions;
+        if lose {
+            measured[0] = 0.0;
         }
-    });
-    assert_eq!(n, 0);
+        let (n, _) = crate::alloc_counter::count(|| {
+            for i in 0..1000 {
+                let q = pose0() + Pose::new(1e-4 * (i % 7) as f64, 0.0, 0.0);
+                let m = if i == 0 || !lose {
+                    Some(measured)
+                } else {
+                    None
+                };
+                c.step(
+                    &input(t0 + i as f64 * DT, Some(at(q)), m, pose0()),
+                    &mut out,
+                );
+                if !lose {
+                    measured = out.tensions;
+                }
+            }
+        });
+        assert_eq!(n, 0, "N = {N}, lost cable: {lose}");
+    }
+    check(CableRobot::paper(), false);
+    check(six(), false);
+    check(six(), true);
 }
 
 #[test]
@@ -302,4 +552,13 @@ fn invalid_limits_are_refused() {
     };
     let e = Supervisor::new(c, CableRobot::paper()).unwrap_err();
     assert_eq!(e.field, "max_speed");
+    let c = SupervisorConfig {
+        hold_damping: Vector3::new(-1.0, 0.0, 0.0),
+        ..SupervisorConfig::default()
+    };
+    let e = Supervisor::new(c, CableRobot::paper()).unwrap_err();
+    assert_eq!(
+        (e.field, e.expected),
+        ("hold_damping", "a finite number >= 0")
+    );
 }

@@ -4,7 +4,6 @@
 use cdpr_core::math::{Pose, Tensions, Twist, Wrench};
 use cdpr_core::robot::CableRobot;
 use cdpr_sim::plant::{HeldInputs, PlantState, advance, energy};
-use cdpr_sim::simulation::{LoopSettings, Simulation};
 
 /// With slack cables the body falls under gravity against viscous friction, a linear ODE
 /// with closed-form solution: x_dot = v0 e^{-ct}, y has an extra -g/c drift. RK4's global
@@ -111,26 +110,7 @@ fn full_loop_allocates_nothing_after_warm_up() {
     let mut scenario = cdpr_sim::Scenario::builtin("sim1").unwrap();
     scenario.faults.noise_position = 1e-4;
     scenario.faults.delay_samples = 3;
-    let robot = CableRobot::paper();
-    let controller = cdpr_core::controller::Controller::new(scenario.controller.config()).unwrap();
-    let supervisor =
-        cdpr_core::supervisor::Supervisor::new(scenario.supervisor.config(), robot.clone())
-            .unwrap();
-    let mut sim = Simulation::new(
-        robot.clone(),
-        robot,
-        controller,
-        Some(supervisor),
-        scenario.trajectory().unwrap(),
-        scenario.subject.subject(),
-        cdpr_sim::faults::FaultInjector::new(&scenario.faults),
-        LoopSettings {
-            dt: 1e-3,
-            substeps: 1,
-            method: cdpr_core::tension::TensionMethod::Paper,
-            tension_sensing: true,
-        },
-    );
+    let mut sim = cdpr_sim::run::build(&scenario, &CableRobot::paper(), None).unwrap();
     for _ in 0..100 {
         sim.step().unwrap();
     }

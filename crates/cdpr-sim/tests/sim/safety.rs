@@ -28,6 +28,22 @@ impl Observer for After {
     }
 }
 
+/// Runs `base` for 2 cycles with `cable` snapping at 1.5 s; returns the summary and the
+/// range of tensions sent after the break.
+fn break_cable(base: &Scenario, cable: usize) -> (cdpr_sim::run::RunSummary, After) {
+    let mut s = base.clone();
+    s.cycles = 2;
+    s.faults.cable_break = cable;
+    s.faults.cable_break_time = 1.5;
+    let mut obs = After {
+        from: 1.5,
+        min: f64::INFINITY,
+        max: f64::NEG_INFINITY,
+    };
+    let r = run(&s, &RunOptions::default(), &mut obs).unwrap();
+    (r, obs)
+}
+
 fn sim1_with(cycles: u32, set: impl Fn(&mut Scenario)) -> Scenario {
     let mut s = Scenario::builtin("sim1").unwrap();
     s.cycles = cycles;
@@ -35,31 +51,109 @@ fn sim1_with(cycles: u32, set: impl Fn(&mut Scenario)) -> Scenario {
     s
 }
 
-/// A snapped cable (sim1, cable 2 at t = 1.5 s) is caught by the measured-tension check and
-/// the supervisor holds within 50 ms, every tension it sends staying inside [5, 400] N.
+/// A snapped cable on the paper's 4-cable robot (sim1, each cable at t = 1.5 s) is caught by
+/// the measured-tension check within 2 periods, every tension sent stays inside [5, 400] N,
+/// and the verdict is honest: three cables cannot hold the body in general, so it moves far
+/// more than 5 cm after the trip and the summary says so (an upper cable leaves no
+/// admissible hold at all).
 #[test]
-fn cable_break_in_sim1_ends_in_hold_within_50_ms() {
+fn cable_break_on_the_paper_robot_is_caught_and_reported_as_a_fall() {
+    let base = Scenario::builtin("sim1").unwrap();
     for cable in 1..=4 {
-        let s = sim1_with(2, |s| {
-            s.faults.cable_break = cable;
-            s.faults.cable_break_time = 1.5;
-        });
-        let mut obs = After {
-            from: 1.5,
-            min: f64::INFINITY,
-            max: f64::NEG_INFINITY,
-        };
-        let r = run(&s, &RunOptions::default(), &mut obs).unwrap();
-        assert_eq!(r.supervisor.final_state, "holding", "cable {cable}");
-        let t = r.supervisor.tripped_at_s.unwrap();
-        assert!((1.5..=1.55).contains(&t), "cable {cable}: tripped at {t}");
+        let (r, obs) = break_cable(&base, cable);
+        let sup = &r.supervisor;
+        assert_eq!(sup.reason.as_deref(), Some("cable_lost"), "cable {cable}");
+        assert_eq!(sup.failed_cables, vec![cable], "cable {cable}");
+        let t = sup.tripped_at_s.unwrap();
+        assert!((1.5..=1.502).contains(&t), "cable {cable}: tripped at {t}");
         assert!(
             obs.min >= 5.0 && obs.max <= 400.0,
             "cable {cable}: tensions {}..{}",
             obs.min,
             obs.max
         );
+        let drift = sup.drift_after_trip_m.unwrap();
+        assert!(drift > 0.05, "cable {cable}: drift {drift}");
+        if cable <= 2 {
+            assert!(!sup.hold_feasible, "cable {cable}: upper cable, no hold");
+        }
     }
+}
+
+/// The redundant 6-cable robot survives the loss of any one cable: it degrades, the five
+/// others hold the body within 5 cm of where it was at the trip, tensions in limits.
+#[test]
+fn six_cable_robot_survives_each_cable_break() {
+    let base = Scenario::resolve(&example("sim1-six-cable.toml")).unwrap();
+    for cable in 1..=6 {
+        let (r, obs) = break_cable(&base, cable);
+        let sup = &r.supervisor;
+        assert_eq!(sup.final_state, "degraded", "cable {cable}: {sup:?}");
+        assert_eq!(sup.failed_cables, vec![cable]);
+        let drift = sup.drift_after_trip_m.unwrap();
+        assert!(drift <= 0.05, "cable {cable}: drift {drift}");
+        assert!(obs.min >= 5.0 && obs.max <= 400.0, "cable {cable}");
+    }
+}
+
+/// A 6-cable robot with no `tension_method` key runs the bounded distribution and tracks the
+/// gait with the supervisor running throughout; an explicit `"paper"` is refused at once.
+#[test]
+fn six_cable_defaults_to_the_bounded_method_and_refuses_paper() {
+    let mut s = Scenario::resolve(&example("sim1-six-cable.toml")).unwrap();
+    s.cycles = 3;
+    let r = run(&s, &RunOptions::default(), &mut ()).unwrap();
+    assert!(r.complete);
+    assert_eq!(r.supervisor.final_state, "running");
+    assert_eq!(r.cables, 6);
+    let margin = r
+        .cycles
+        .iter()
+        .map(|c| c.min_closure_margin)
+        .fold(1.0, f64::min);
+    assert!(margin > 0.0 && margin < 1.0, "{margin}");
+    s.simulation.tension_method = Some(cdpr_sim::scenario::MethodName::Paper);
+    let e = cdpr_sim::run::preflight(&s).unwrap_err().to_string();
+    assert!(e.contains("exactly 4 cables") && e.contains("has 6"), "{e}");
+}
+
+/// Left Ready (never started) for 2 s, the loop holds the body where it was first measured:
+/// it drifts less than 1 cm. Before v0.2 Ready servoed toward pose (0, 0, 0).
+#[test]
+fn ready_loop_holds_the_body_still_for_2_s() {
+    use cdpr_core::prelude::*;
+    use cdpr_sim::simulation::{Simulation, SimulationParts};
+    use cdpr_sim::trajectory::{SplineTrajectory, Trajectory};
+    let robot = CableRobot::paper();
+    let q0 = [0.0, 0.4, 0.0];
+    let times: Vec<f64> = (0..=8).map(|i| i as f64 * 0.5).collect();
+    let still = SplineTrajectory::from_samples(&times, &[q0; 9], "still").unwrap();
+    let controller = Controller::new(ControllerConfig::paper()).unwrap();
+    let control =
+        ControlLoop::new(robot.clone(), controller, LoopConfig::for_robot(&robot)).unwrap();
+    let mut sim = Simulation::new(SimulationParts {
+        plant: robot,
+        control,
+        trajectory: Trajectory::Spline(still),
+        subject: cdpr_sim::subject::Subject::Passive,
+        faults: cdpr_sim::faults::FaultInjector::new(&Default::default()),
+        dt: 1e-3,
+        substeps: 1,
+        tension_sensing: true,
+        start: false,
+    });
+    let start = sim.state().pose;
+    let mut worst: f64 = 0.0;
+    for _ in 0..2000 {
+        let rec = sim.step().unwrap();
+        assert_eq!(rec.supervisor, SupervisorState::Ready);
+        worst = worst.max((sim.state().pose - start).xy().norm());
+    }
+    assert!(worst < 0.01, "drifted {worst} m");
+}
+
+fn example(name: &str) -> String {
+    format!("{}/../../examples/{name}", env!("CARGO_MANIFEST_DIR"))
 }
 
 fn trip_reason(s: &Scenario) -> Option<String> {
