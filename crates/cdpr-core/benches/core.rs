@@ -1,5 +1,5 @@
 //! Per-step costs of the real-time core: control step (AAN and PD), tension distribution
-//! (both methods), kinematics. Medians are reported in docs/performance.md.
+//! (both methods; N = 4 and 6), the tension factor, a whole control period, kinematics. Medians are reported in docs/performance.md.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use cdpr_core::prelude::*;
@@ -53,6 +53,124 @@ fn tensions(c: &mut Criterion) {
     }
 }
 
+/// The 6-cable robot of `examples/six-cable-robot.toml`.
+fn six() -> CableRobot<6> {
+    let p = CableRobot::paper();
+    let c = |ax, ay, bx, by| Cable {
+        anchor: Vector2::new(ax, ay),
+        attachment: Vector2::new(bx, by),
+    };
+    CableRobot {
+        cables: [
+            p.cables[0],
+            p.cables[1],
+            p.cables[2],
+            p.cables[3],
+            c(-0.90, 0.65, -0.12, 0.0),
+            c(0.80, 0.65, 0.12, 0.0),
+        ],
+        mass: p.mass,
+        inertia: p.inertia,
+        gravity: p.gravity,
+        viscous_friction: p.viscous_friction,
+        coulomb_friction: p.coulomb_friction,
+        tension_min: p.tension_min,
+        tension_max: p.tension_max,
+    }
+}
+
+/// Redundant robots: the bounded programme and the tension factor for N = 6 beside N = 4,
+/// both warm-started as in the control loop, on kinematics that change by 0.1 mm a period.
+fn redundant(c: &mut Criterion) {
+    let tau0 = Wrench::new(3.0, -60.0, 0.2);
+    let poses: Vec<Pose> = (0..100)
+        .map(|k| Pose::new(0.230969 + 1e-4 * k as f64, 0.369652, 0.314404))
+        .collect();
+    let kin4: Vec<Kinematics<4>> = poses
+        .iter()
+        .map(|q| CableRobot::paper().kinematics(q).unwrap())
+        .collect();
+    let kin6: Vec<Kinematics<6>> = poses.iter().map(|q| six().kinematics(q).unwrap()).collect();
+    let mut k = 0usize;
+    let mut warm = Wrench::repeat(f64::NAN);
+    c.bench_function("tension_distribution_bounded_n6", |b| {
+        b.iter(|| {
+            k = (k + 1) % 100;
+            distribute_excluding(
+                black_box(&kin6[k]),
+                black_box(&tau0),
+                5.0,
+                400.0,
+                TensionMethod::Bounded,
+                CableSet::EMPTY,
+                Some(&mut warm),
+            )
+            .unwrap()
+            .tensions
+        })
+    });
+    let mut factor = TensionFactor::new();
+    c.bench_function("tension_factor_n4", |b| {
+        b.iter(|| {
+            k = (k + 1) % 100;
+            factor
+                .compute(black_box(&kin4[k]), CableSet::EMPTY)
+                .unwrap()
+        })
+    });
+    c.bench_function("tension_factor_n6", |b| {
+        b.iter(|| {
+            k = (k + 1) % 100;
+            factor
+                .compute(black_box(&kin6[k]), CableSet::EMPTY)
+                .unwrap()
+        })
+    });
+    c.bench_function("tension_factor_n6_cold", |b| {
+        b.iter(|| tension_factor(black_box(&kin6[0]), CableSet::EMPTY).unwrap())
+    });
+}
+
+/// One whole control period (supervisor checks, controller, distribution, rate limit).
+fn control_period(c: &mut Criterion) {
+    fn bench<const N: usize>(c: &mut Criterion, name: &str, robot: CableRobot<N>) {
+        let config = LoopConfig::for_robot(&robot);
+        let mut control = ControlLoop::new(
+            robot,
+            Controller::new(ControllerConfig::paper()).unwrap(),
+            config,
+        )
+        .unwrap();
+        control.start(0.0);
+        let mut out = PeriodOutput::default();
+        let mut k = 0u64;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                k += 1;
+                let t = k as f64 * 1e-3;
+                let wobble = (k % 100) as f64 * 1e-5;
+                let m = Measurement {
+                    pose: Pose::new(0.2 + wobble, 0.35, 0.3),
+                    velocity: Twist::new(0.01, 0.0, 0.0),
+                };
+                let input = PeriodInput {
+                    time: t,
+                    dt: 1e-3,
+                    measurement: Some(TimedMeasurement::new(m, t)),
+                    measured_tensions: None,
+                    desired: DesiredState {
+                        pose: Pose::new(0.2, 0.36, 0.3),
+                        ..Default::default()
+                    },
+                };
+                black_box(control.step(black_box(&input), &mut out).state)
+            })
+        });
+    }
+    bench(c, "control_period_n4", CableRobot::paper());
+    bench(c, "control_period_n6", six());
+}
+
 fn kinematics(c: &mut Criterion) {
     let robot = CableRobot::paper();
     let q = Pose::new(0.230969, 0.369652, 0.314404);
@@ -80,5 +198,13 @@ fn primitives(c: &mut Criterion) {
     black_box(x);
 }
 
-criterion_group!(benches, control_step, tensions, kinematics, primitives);
+criterion_group!(
+    benches,
+    control_step,
+    tensions,
+    redundant,
+    control_period,
+    kinematics,
+    primitives
+);
 criterion_main!(benches);

@@ -234,38 +234,60 @@ impl TensionFactor {
         for j in 0..k {
             g[perm[3 + j]][j] = 1.0;
         }
-        // constraints: 2 i: t - u_i <= 0 ; 2 i + 1: u_i <= 1. x = (c, t).
-        let mc = 2 * n;
-        let mut rows = [[0.0; DV]; MC];
-        let mut rhs = [0.0; MC];
-        for i in 0..n {
-            for j in 0..k {
-                rows[2 * i][j] = -g[i][j];
-                rows[2 * i + 1][j] = g[i][j];
-            }
-            rows[2 * i][k] = 1.0;
-            rhs[2 * i + 1] = 1.0;
-        }
-        let lp = Lp {
-            rows: &rows,
-            rhs: &rhs,
-            m: mc,
-            d,
-        };
         let key = failed.bits();
-        let mut solution = None;
-        if let Some((set, len, bits)) = self.warm {
-            if len == d && bits == key {
-                solution = lp.solve_from_basis(&set);
-            }
-        }
-        let (t, set) = match solution {
-            Some(s) => s,
-            None => lp.solve_cold()?,
+        let warm = match self.warm {
+            Some((set, len, bits)) if len == d && bits == key => Some(set),
+            _ => None,
         };
+        let solved = match d {
+            2 => solve_lp::<2>(&g, n, warm.as_ref()),
+            3 => solve_lp::<3>(&g, n, warm.as_ref()),
+            4 => solve_lp::<4>(&g, n, warm.as_ref()),
+            5 => solve_lp::<5>(&g, n, warm.as_ref()),
+            _ => solve_lp::<6>(&g, n, warm.as_ref()),
+        };
+        let (t, set) = solved?;
         self.warm = Some((set, d, key));
         Ok(t.clamp(0.0, 1.0))
     }
+}
+
+/// Builds and solves the LP of [`TensionFactor`] in `D = k + 1` variables from the null-space
+/// rows `g` of the `n` remaining cables, warm-started from an active set if given. Returns
+/// the optimum and the optimal active set (padded to [`DV`]).
+fn solve_lp<const D: usize>(
+    g: &[[Real; DV]; 8],
+    n: usize,
+    warm: Option<&[usize; DV]>,
+) -> Result<(Real, [usize; DV]), FactorError> {
+    let k = D - 1;
+    // constraints: 2 i: t - u_i <= 0 ; 2 i + 1: u_i <= 1. x = (c, t).
+    let mut rows = [[0.0; D]; MC];
+    let mut rhs = [0.0; MC];
+    for i in 0..n {
+        for j in 0..k {
+            rows[2 * i][j] = -g[i][j];
+            rows[2 * i + 1][j] = g[i][j];
+        }
+        rows[2 * i][k] = 1.0;
+        rhs[2 * i + 1] = 1.0;
+    }
+    let lp = Lp::<D> {
+        rows: &rows,
+        rhs: &rhs,
+        m: 2 * n,
+    };
+    let from_warm = warm.and_then(|w| {
+        let set: [usize; D] = core::array::from_fn(|r| w[r]);
+        lp.solve_from_basis(&set)
+    });
+    let (t, set) = match from_warm {
+        Some(s) => s,
+        None => lp.solve_cold()?,
+    };
+    let mut padded = [usize::MAX; DV];
+    padded[..D].copy_from_slice(&set);
+    Ok((t, padded))
 }
 
 /// `min n / max n` of the unit null vector of the 4 remaining columns, signed to sum positive.
@@ -302,25 +324,24 @@ fn four_cable_factor<const N: usize>(at: &StructureMatrix<N>, failed: CableSet) 
     Some(min / max)
 }
 
-/// `maximise x[d-1]` s.t. `rows[i] . x <= rhs[i]`, `i < m`, in `R^d` (d <= 6).
-struct Lp<'a> {
-    rows: &'a [[Real; DV]; MC],
+/// `maximise x[D-1]` s.t. `rows[i] . x <= rhs[i]`, `i < m`, in `R^D` (D <= 6).
+struct Lp<'a, const D: usize> {
+    rows: &'a [[Real; D]; MC],
     rhs: &'a [Real; MC],
     m: usize,
-    d: usize,
 }
 
-/// An LU factorisation with partial pivoting of a `d x d` matrix (`d <= 6`), reused for
+/// An LU factorisation with partial pivoting of a `D x D` matrix (`D <= 6`), reused for
 /// `A x = b` and `A^T y = c`.
-struct Lu {
-    lu: [[Real; DV]; DV],
-    piv: [usize; DV],
-    d: usize,
+struct Lu<const D: usize> {
+    lu: [[Real; D]; D],
+    piv: [usize; D],
 }
 
-impl Lu {
-    fn new(mut a: [[Real; DV]; DV], d: usize) -> Option<Self> {
-        let mut piv = [0usize; DV];
+impl<const D: usize> Lu<D> {
+    fn new(mut a: [[Real; D]; D]) -> Option<Self> {
+        let d = D;
+        let mut piv = [0usize; D];
         for c in 0..d {
             let mut p = c;
             for r in c + 1..d {
@@ -344,12 +365,12 @@ impl Lu {
                 }
             }
         }
-        Some(Self { lu: a, piv, d })
+        Some(Self { lu: a, piv })
     }
 
     /// `A x = b`.
-    fn solve(&self, b: &[Real; DV]) -> [Real; DV] {
-        let (a, d) = (&self.lu, self.d);
+    fn solve(&self, b: &[Real; D]) -> [Real; D] {
+        let (a, d) = (&self.lu, D);
         let mut x = *b;
         for c in 0..d {
             x.swap(c, self.piv[c]);
@@ -372,8 +393,8 @@ impl Lu {
     }
 
     /// `A^T y = b`.
-    fn solve_transpose(&self, b: &[Real; DV]) -> [Real; DV] {
-        let (a, d) = (&self.lu, self.d);
+    fn solve_transpose(&self, b: &[Real; D]) -> [Real; D] {
+        let (a, d) = (&self.lu, D);
         let mut y = *b;
         // U^T z = b
         for r in 0..d {
@@ -399,23 +420,23 @@ impl Lu {
     }
 }
 
-impl Lp<'_> {
-    fn dot(&self, i: usize, x: &[Real; DV]) -> Real {
-        (0..self.d).map(|j| self.rows[i][j] * x[j]).sum()
+impl<const D: usize> Lp<'_, D> {
+    fn dot(&self, i: usize, x: &[Real; D]) -> Real {
+        (0..D).map(|j| self.rows[i][j] * x[j]).sum()
     }
 
-    fn factor(&self, set: &[usize; DV]) -> Option<Lu> {
-        let mut a = [[0.0; DV]; DV];
-        for (r, &i) in set.iter().enumerate().take(self.d) {
-            a[r][..self.d].copy_from_slice(&self.rows[i][..self.d]);
+    fn factor(&self, set: &[usize; D]) -> Option<Lu<D>> {
+        let mut a = [[0.0; D]; D];
+        for (r, &i) in set.iter().enumerate().take(D) {
+            a[r][..D].copy_from_slice(&self.rows[i][..D]);
         }
-        Lu::new(a, self.d)
+        Lu::new(a)
     }
 
     /// The vertex of an active set, if it is one and feasible; then simplex from it.
-    fn solve_from_basis(&self, set: &[usize; DV]) -> Option<(Real, [usize; DV])> {
-        let mut b = [0.0; DV];
-        for (r, &i) in set.iter().enumerate().take(self.d) {
+    fn solve_from_basis(&self, set: &[usize; D]) -> Option<(Real, [usize; D])> {
+        let mut b = [0.0; D];
+        for (r, &i) in set.iter().enumerate().take(D) {
             if i >= self.m {
                 return None;
             }
@@ -432,10 +453,10 @@ impl Lp<'_> {
     }
 
     /// From the feasible point 0, move to a vertex, then run the simplex.
-    fn solve_cold(&self) -> Result<(Real, [usize; DV]), FactorError> {
-        let d = self.d;
-        let mut x = [0.0; DV];
-        let mut set = [usize::MAX; DV];
+    fn solve_cold(&self) -> Result<(Real, [usize; D]), FactorError> {
+        let d = D;
+        let mut x = [0.0; D];
+        let mut set = [usize::MAX; D];
         let mut len = 0;
         // tight constraints at 0 are those with rhs 0: add a linearly independent subset
         for i in 0..self.m {
@@ -451,7 +472,7 @@ impl Lp<'_> {
         let mut guard = 0;
         while len < d {
             guard += 1;
-            if guard > 2 * DV {
+            if guard > 2 * D {
                 return Err(FactorError::NotConverged);
             }
             let p = self
@@ -489,13 +510,8 @@ impl Lp<'_> {
 
     /// Orthonormalises `v` against the first `nb` vectors of `basis` (Gram-Schmidt) and
     /// appends it when it is independent of them; returns whether it was.
-    fn extend_basis(
-        &self,
-        basis: &mut [[Real; DV]; DV],
-        nb: &mut usize,
-        mut v: [Real; DV],
-    ) -> bool {
-        let d = self.d;
+    fn extend_basis(&self, basis: &mut [[Real; D]; D], nb: &mut usize, mut v: [Real; D]) -> bool {
+        let d = D;
         for b in basis.iter().take(*nb) {
             let dot: Real = (0..d).map(|j| v[j] * b[j]).sum();
             for j in 0..d {
@@ -503,7 +519,7 @@ impl Lp<'_> {
             }
         }
         let norm = (0..d).map(|j| v[j] * v[j]).sum::<Real>().sqrt();
-        if !(norm > 1e-9) || *nb >= DV {
+        if !(norm > 1e-9) || *nb >= D {
             return false;
         }
         for x in v.iter_mut().take(d) {
@@ -514,8 +530,8 @@ impl Lp<'_> {
         true
     }
 
-    fn independent(&self, set: &[usize; DV], len: usize, i: usize) -> bool {
-        let mut basis = [[0.0; DV]; DV];
+    fn independent(&self, set: &[usize; D], len: usize, i: usize) -> bool {
+        let mut basis = [[0.0; D]; D];
         let mut nb = 0;
         for &s in set.iter().take(len) {
             self.extend_basis(&mut basis, &mut nb, self.rows[s]);
@@ -524,23 +540,23 @@ impl Lp<'_> {
     }
 
     /// A unit direction orthogonal to the `len < d` active rows, preferring +t.
-    fn null_direction(&self, set: &[usize; DV], len: usize) -> Option<[Real; DV]> {
-        let mut basis = [[0.0; DV]; DV];
+    fn null_direction(&self, set: &[usize; D], len: usize) -> Option<[Real; D]> {
+        let mut basis = [[0.0; D]; D];
         let mut nb = 0;
         for &s in set.iter().take(len) {
             self.extend_basis(&mut basis, &mut nb, self.rows[s]);
         }
         // project the objective direction, then each unit vector, out of the row space
-        for start in core::iter::once(self.d - 1).chain(0..self.d) {
-            let mut p = [0.0; DV];
+        for start in core::iter::once(D - 1).chain(0..D) {
+            let mut p = [0.0; D];
             p[start] = 1.0;
             for b in basis.iter().take(nb) {
-                let dot: Real = (0..self.d).map(|j| p[j] * b[j]).sum();
-                for j in 0..self.d {
+                let dot: Real = (0..D).map(|j| p[j] * b[j]).sum();
+                for j in 0..D {
                     p[j] -= dot * b[j];
                 }
             }
-            let norm = (0..self.d).map(|j| p[j] * p[j]).sum::<Real>().sqrt();
+            let norm = (0..D).map(|j| p[j] * p[j]).sum::<Real>().sqrt();
             if norm > 1e-6 {
                 return Some(p.map(|v| v / norm));
             }
@@ -549,7 +565,7 @@ impl Lp<'_> {
     }
 
     /// Active-set simplex from the vertex `x` of `set`, Bland's rule.
-    fn simplex(&self, x: [Real; DV], set: [usize; DV]) -> Result<(Real, [usize; DV]), FactorError> {
+    fn simplex(&self, x: [Real; D], set: [usize; D]) -> Result<(Real, [usize; D]), FactorError> {
         let lu = self.factor(&set).ok_or(FactorError::Singular)?;
         self.simplex_with(x, set, lu)
     }
@@ -557,16 +573,16 @@ impl Lp<'_> {
     /// [`Lp::simplex`] with the factorisation of `set`'s rows.
     fn simplex_with(
         &self,
-        mut x: [Real; DV],
-        mut set: [usize; DV],
-        mut lu: Lu,
-    ) -> Result<(Real, [usize; DV]), FactorError> {
-        let d = self.d;
+        mut x: [Real; D],
+        mut set: [usize; D],
+        mut lu: Lu<D>,
+    ) -> Result<(Real, [usize; D]), FactorError> {
+        let d = D;
         for pivot in 0..LP_MAX_PIVOTS {
             if pivot > 0 {
                 lu = self.factor(&set).ok_or(FactorError::Singular)?;
             }
-            let mut objective = [0.0; DV];
+            let mut objective = [0.0; D];
             objective[d - 1] = 1.0;
             // multipliers: A^T lambda = objective
             let lambda = lu.solve_transpose(&objective);
@@ -581,7 +597,7 @@ impl Lp<'_> {
                 return Ok((x[d - 1], set));
             };
             // direction p: A p = -e_r (leave row r, keep the others tight)
-            let mut e = [0.0; DV];
+            let mut e = [0.0; D];
             e[r] = -1.0;
             let p = lu.solve(&e);
             let mut best = (Real::INFINITY, usize::MAX);

@@ -74,6 +74,9 @@ pub struct WorkspaceMap {
     pub ys: Vec<Real>,
     /// Fraction of orientations that are wrench-closure.
     pub closure: Vec<Real>,
+    /// Smallest tension factor over the orientations (0 outside the workspace): how deep
+    /// inside the wrench-closure workspace each cell is, see `cdpr_core::closure`.
+    pub tension_factor: Vec<Real>,
     /// Largest fraction `s` in [0, 1] of the command box realisable at every orientation.
     pub feasible_scale: Vec<Real>,
 }
@@ -124,7 +127,7 @@ pub fn feasible_scale<const N: usize>(robot: &CableRobot<N>, pose: &Pose, half: 
     lo
 }
 
-/// Wrench-closure margin at a pose (min n / max n for 4 cables; <= 0 outside).
+/// Tension factor at a pose (`cdpr_core::closure`; min n / max n for 4 cables, <= 0 outside).
 pub fn closure_margin<const N: usize>(robot: &CableRobot<N>, pose: &Pose) -> Real {
     robot
         .kinematics(pose)
@@ -136,15 +139,17 @@ pub fn closure_margin<const N: usize>(robot: &CableRobot<N>, pose: &Pose) -> Rea
 /// Computes both maps (rows in parallel with the `parallel` feature).
 pub fn map<const N: usize>(robot: &CableRobot<N>, spec: &MapSpec) -> WorkspaceMap {
     let (xs, ys) = (spec.xs(), spec.ys());
-    let row = |y: &Real| -> Vec<(Real, Real)> {
+    let row = |y: &Real| -> Vec<(Real, Real, Real)> {
         xs.iter()
             .map(|&x| {
-                let closure = spec
-                    .phis
-                    .iter()
-                    .filter(|&&phi| closure_margin(robot, &Pose::new(x, *y, phi)) > 0.0)
-                    .count() as Real
-                    / spec.phis.len() as Real;
+                let mut factor = Real::INFINITY;
+                let mut closed = 0usize;
+                for &phi in &spec.phis {
+                    let m = closure_margin(robot, &Pose::new(x, *y, phi));
+                    closed += (m > 0.0) as usize;
+                    factor = factor.min(m.max(0.0));
+                }
+                let closure = closed as Real / spec.phis.len() as Real;
                 let scale = if closure > 0.0 {
                     spec.phis
                         .iter()
@@ -153,23 +158,24 @@ pub fn map<const N: usize>(robot: &CableRobot<N>, spec: &MapSpec) -> WorkspaceMa
                 } else {
                     0.0
                 };
-                (closure, scale)
+                (closure, factor, scale)
             })
             .collect()
     };
     #[cfg(feature = "parallel")]
-    let rows: Vec<Vec<(Real, Real)>> = {
+    let rows: Vec<Vec<(Real, Real, Real)>> = {
         use rayon::prelude::*;
         ys.par_iter().map(row).collect()
     };
     #[cfg(not(feature = "parallel"))]
-    let rows: Vec<Vec<(Real, Real)>> = ys.iter().map(row).collect();
-    let cells: Vec<(Real, Real)> = rows.into_iter().flatten().collect();
+    let rows: Vec<Vec<(Real, Real, Real)>> = ys.iter().map(row).collect();
+    let cells: Vec<(Real, Real, Real)> = rows.into_iter().flatten().collect();
     WorkspaceMap {
         xs,
         ys,
         closure: cells.iter().map(|c| c.0).collect(),
-        feasible_scale: cells.iter().map(|c| c.1).collect(),
+        tension_factor: cells.iter().map(|c| c.1).collect(),
+        feasible_scale: cells.iter().map(|c| c.2).collect(),
     }
 }
 

@@ -134,6 +134,15 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
     }
     .save(&args.out, "closure")?;
     HeatMap {
+        title: format!("Tension factor (0 at the closure boundary), {phi_text}"),
+        xs: m.xs.clone(),
+        ys: m.ys.clone(),
+        values: m.tension_factor.clone(),
+        value_label: "tension factor".into(),
+        paths: vec![Series::new("gait path (shank CoM)", path.clone())],
+    }
+    .save(&args.out, "tension_factor")?;
+    HeatMap {
         title: format!("Controller-feasible workspace: share of the command box, {phi_text}"),
         xs: m.xs.clone(),
         ys: m.ys.clone(),

@@ -246,3 +246,125 @@ fn tension_distribution_allocates_nothing() {
     });
     assert_eq!(n, 0, "tension distribution allocated {n} times");
 }
+
+/// The tension factor by brute force, an independent solver: an eigenvector basis `Z` of
+/// null(J^T) (the unit eigenvalues of the projector `I - J (J^T J)^-1 J^T`)
+/// over the remaining cables, then every vertex of `{(c, t): t <= (Z c)_i <= 1}` (each choice
+/// of `k + 1` tight constraints) is solved and the feasible one with the largest `t` kept.
+fn tension_factor_by_enumeration<const N: usize>(kin: &Kinematics<N>, failed: CableSet) -> f64 {
+    use nalgebra::{DMatrix, DVector};
+    let active: Vec<usize> = (0..N).filter(|&i| !failed.contains(i)).collect();
+    let n = active.len();
+    let at = DMatrix::from_fn(3, n, |r, c| kin.jacobian[(active[c], r)]);
+    let j = at.transpose();
+    let projector = DMatrix::identity(n, n) - &j * (at.clone() * &j).try_inverse().unwrap() * &at;
+    let eig = projector.symmetric_eigen();
+    let k = n - 3;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
+    let z = DMatrix::from_fn(n, k, |i, c| eig.eigenvectors[(i, order[c])]);
+    assert!((&at * &z).amax() < 1e-10);
+    let d = k + 1;
+    let mut rows = Vec::new();
+    for i in 0..n {
+        let mut lo = vec![0.0; d];
+        let mut hi = vec![0.0; d];
+        for j in 0..k {
+            lo[j] = -z[(i, j)];
+            hi[j] = z[(i, j)];
+        }
+        lo[k] = 1.0;
+        rows.push((lo, 0.0));
+        rows.push((hi, 1.0));
+    }
+    let m = rows.len();
+    let mut best: f64 = 0.0;
+    let mut pick = vec![0usize; d];
+    fn next(pick: &mut [usize], m: usize) -> bool {
+        let d = pick.len();
+        let mut i = d;
+        while i > 0 {
+            i -= 1;
+            if pick[i] < m - d + i {
+                pick[i] += 1;
+                for j in i + 1..d {
+                    pick[j] = pick[j - 1] + 1;
+                }
+                return true;
+            }
+        }
+        false
+    }
+    for (i, p) in pick.iter_mut().enumerate() {
+        *p = i;
+    }
+    loop {
+        let a = DMatrix::from_fn(d, d, |r, c| rows[pick[r]].0[c]);
+        let b = DVector::from_fn(d, |r, _| rows[pick[r]].1);
+        if let Some(x) = a.lu().solve(&b) {
+            let feasible = rows
+                .iter()
+                .all(|(g, h)| g.iter().zip(x.iter()).map(|(g, x)| g * x).sum::<f64>() <= h + 1e-9);
+            if feasible {
+                best = best.max(x[k]);
+            }
+        }
+        if !next(&mut pick, m) {
+            break;
+        }
+    }
+    best.min(1.0)
+}
+
+/// A 6-cable robot: the paper's corners plus mid-height side cables.
+fn six() -> CableRobot<6> {
+    crate::supervisor::six()
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(200))]
+
+    /// The warm-started LP of `TensionFactor` equals vertex enumeration over an eigenbasis,
+    /// for every pose of the frame (inside, on the edge, outside) and every single failed
+    /// cable of a 6-cable robot: the warm start must never stop at a non-optimal vertex.
+    #[test]
+    fn tension_factor_lp_equals_vertex_enumeration(
+        x in -0.85..0.75f64, y in -0.25..1.55f64, phi in -1.0..1.0f64, lost in 0usize..7,
+    ) {
+        let kin = six().kinematics(&Pose::new(x, y, phi)).unwrap();
+        let failed = if lost == 6 { CableSet::EMPTY } else { CableSet::EMPTY.with(lost) };
+        let expected = tension_factor_by_enumeration(&kin, failed);
+        let cold = tension_factor(&kin, failed).unwrap();
+        prop_assert!((cold - expected).abs() < 1e-9, "cold {cold} vs {expected}");
+        // warm: first at a neighbouring pose, then here
+        let mut warm = TensionFactor::new();
+        let near = six().kinematics(&Pose::new(x + 0.01, y - 0.01, phi + 0.02)).unwrap();
+        let _ = warm.compute(&near, failed);
+        let w = warm.compute(&kin, failed).unwrap();
+        prop_assert!((w - expected).abs() < 1e-9, "warm {w} vs {expected}");
+        // positive exactly where a strictly positive null vector exists
+        let lo = Tensions::<6>::from_fn(|i, _| if failed.contains(i) { 0.0 } else { 1e-3 });
+        let hi = Tensions::<6>::from_fn(|i, _| if failed.contains(i) { 0.0 } else { 1e6 });
+        let closed = least_norm_tensions(&kin.jacobian.transpose(), &Wrench::zeros(), &lo, &hi).is_ok();
+        if expected > 1e-6 {
+            prop_assert!(closed, "factor {expected} but no positive null vector");
+        }
+        if !closed {
+            prop_assert!(expected < 1e-6, "no positive null vector but factor {expected}");
+        }
+    }
+}
+
+/// For 4 cables the tension factor is min n / max n of the unit null vector (v0.1's margin),
+/// also when a 5-cable robot has lost one cable: the closed form of the 4 remaining.
+#[test]
+fn tension_factor_of_four_cables_is_the_null_vector_ratio() {
+    let robot = CableRobot::paper();
+    let kin = robot.kinematics(&Pose::from(Q0)).unwrap();
+    let n = null_vector(&kin).unwrap();
+    assert!((wrench_closure_margin(&kin).unwrap() - n.min() / n.max()).abs() < 1e-14);
+    let six_kin = six().kinematics(&Pose::from(Q0)).unwrap();
+    let failed = CableSet::EMPTY.with(4).with(5);
+    let four = tension_factor(&six_kin, failed).unwrap();
+    assert!((four - n.min() / n.max()).abs() < 1e-12, "{four}");
+}
