@@ -264,7 +264,7 @@ fn six_cable_workspace_maps_the_tension_factor() {
         .iter()
         .map(|x| x.as_f64().unwrap())
         .collect();
-    assert!(tf.iter().any(|&x| x > 0.3) && tf.iter().any(|&x| x == 0.0));
+    assert!(tf.iter().any(|&x| x > 0.3) && tf.contains(&0.0));
     let path = v["path"]["closure_margin"]["value"].as_f64().unwrap();
     assert!(path > 0.0 && path < 1.0, "{path}");
 }
