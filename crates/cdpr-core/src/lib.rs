@@ -97,3 +97,8 @@ pub mod prelude {
         null_vector,
     };
 }
+
+/// The README's Rust example, compiled and run as a doctest so it cannot drift.
+#[cfg(doctest)]
+#[doc = include_str!("../../../README.md")]
+pub struct ReadmeDoctests;

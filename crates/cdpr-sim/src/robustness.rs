@@ -371,15 +371,24 @@ pub fn judge(
     } else if tripped {
         let drift = row.drift_after_trip_m;
         if !(drift <= MAX_DRIFT_AFTER_TRIP_M) {
-            row.note = format!(
-                "the body moved {} m after the trip (at most {MAX_DRIFT_AFTER_TRIP_M} m counts as held){}",
-                short(drift),
-                if s.supervisor.hold_feasible {
-                    ""
-                } else {
-                    ": no admissible hold, the remaining cables cannot balance the body"
-                }
-            );
+            let moved = if drift > 1.0 {
+                "the body fell: it moved more than 1 m after the trip (the simulation has no floor)"
+                    .to_string()
+            } else {
+                format!(
+                    "the body moved {} m after the trip (at most {MAX_DRIFT_AFTER_TRIP_M} m counts as held)",
+                    short(drift)
+                )
+            };
+            let why = match (
+                s.supervisor.hold_feasible,
+                s.supervisor.failed_cables.is_empty(),
+            ) {
+                (true, _) => "",
+                (false, false) => "; the remaining cables cannot balance the body",
+                (false, true) => "; no admissible hold tensions at the poses it reached",
+            };
+            row.note = format!("{moved}{why}");
             Outcome::Unsafe
         } else if state == "degraded" {
             Outcome::Degraded
