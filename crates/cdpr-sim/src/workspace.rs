@@ -193,7 +193,7 @@ pub struct PathMinimum {
 /// Margins along one cycle of a desired trajectory.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct PathMargins {
-    /// Smallest wrench-closure margin (min n / max n).
+    /// Smallest tension factor along the path (min n / max n for 4 cables).
     pub closure_margin: PathMinimum,
     /// Smallest controller-feasible scale of the command box.
     pub feasible_scale: PathMinimum,
