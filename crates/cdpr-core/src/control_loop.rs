@@ -318,6 +318,18 @@ impl<const N: usize> ControlLoop<N> {
         self.last_command = None;
     }
 
+    /// A fault found outside the loop (e.g. cable lengths no pose explains): Running to
+    /// Holding at `time` (s), as if a check had tripped. Returns whether it tripped.
+    pub fn external_fault(&mut self, time: Real, reason: FaultReason) -> bool {
+        match &mut self.supervisor {
+            Some(s) if s.state() == SupervisorState::Running => {
+                s.external_fault(time, reason);
+                true
+            }
+            _ => false,
+        }
+    }
+
     /// Declares cable `cable` (0-based) failed: it is left out of the allocation.
     pub fn declare_failed(&mut self, cable: usize) {
         if let Some(s) = &mut self.supervisor {

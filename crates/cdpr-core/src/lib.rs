@@ -30,6 +30,7 @@
 pub mod closure;
 pub mod control_loop;
 pub mod controller;
+pub mod estimate;
 pub mod math;
 pub mod robot;
 pub mod supervisor;
@@ -89,6 +90,7 @@ pub mod prelude {
         ControlLaw, ControlOutput, Controller, ControllerConfig, ControllerState, DesiredState,
         Measurement,
     };
+    pub use crate::estimate::{EstimateError, EstimatorConfig, LengthEstimator};
     pub use crate::math::*;
     pub use crate::robot::{Cable, CableRobot, Kinematics};
     pub use crate::supervisor::{FaultReason, Supervisor, SupervisorConfig, SupervisorState};

@@ -233,6 +233,8 @@ pub enum FaultReason {
     CommandOutOfRange,
     /// The robot model refused the measured pose (a cable of zero length).
     ModelError,
+    /// The pose could not be estimated from the sensors (e.g. inconsistent cable lengths).
+    EstimationFailed,
 }
 
 impl FaultReason {
@@ -255,6 +257,7 @@ impl FaultReason {
             Self::TensionInfeasible => "tension_infeasible",
             Self::CommandOutOfRange => "command_out_of_range",
             Self::ModelError => "model_error",
+            Self::EstimationFailed => "estimation_failed",
         }
     }
 
@@ -277,7 +280,32 @@ impl FaultReason {
             Self::TensionInfeasible => 14,
             Self::CommandOutOfRange => 15,
             Self::ModelError => 16,
+            Self::EstimationFailed => 17,
         }
+    }
+
+    /// The reason of a wire code (see [`FaultReason::code`]).
+    pub fn from_code(code: u8) -> Option<Self> {
+        const ALL: [FaultReason; 17] = [
+            FaultReason::Started,
+            FaultReason::Resumed,
+            FaultReason::OperatorHold,
+            FaultReason::Watchdog,
+            FaultReason::NonFiniteMeasurement,
+            FaultReason::ImplausibleJump,
+            FaultReason::Overspeed,
+            FaultReason::CableLost,
+            FaultReason::MeasuredTensionOutOfRange,
+            FaultReason::TensionTracking,
+            FaultReason::OutsideWorkspace,
+            FaultReason::TrackingError,
+            FaultReason::ControllerError,
+            FaultReason::TensionInfeasible,
+            FaultReason::CommandOutOfRange,
+            FaultReason::ModelError,
+            FaultReason::EstimationFailed,
+        ];
+        ALL.into_iter().find(|r| r.code() == code)
     }
 }
 
@@ -617,6 +645,13 @@ impl<const N: usize> Supervisor<N> {
         *out = self
             .last_output
             .unwrap_or(Tensions::<N>::repeat(self.model.tension_min));
+    }
+
+    /// A fault found outside the loop (estimation, the link): Running to Holding.
+    pub fn external_fault(&mut self, time: Real, reason: FaultReason) {
+        if self.state == SupervisorState::Running {
+            self.trip(time, reason, None);
+        }
     }
 
     /// Trips on `reason` at `time` into Holding.

@@ -13,6 +13,7 @@
 //! - [`batch`], [`sweep`], [`workspace`], [`robustness`]: many runs on every core.
 
 pub mod batch;
+pub mod emulator;
 pub mod faults;
 pub mod metrics;
 pub mod plant;

@@ -3,13 +3,14 @@
 //! a real robot runs, actuate (with faults), integrate eq. (1).
 
 use crate::SimError;
+use crate::emulator::Emulator;
 use crate::faults::FaultInjector;
-use crate::plant::{HeldInputs, PlantState, advance_from};
+use crate::plant::PlantState;
 use crate::subject::Subject;
 use crate::trajectory::Trajectory;
-use cdpr_core::closure::{CableSet, TensionFactor};
-use cdpr_core::control_loop::{ControlLoop, PeriodError, PeriodInput, PeriodOutput};
-use cdpr_core::controller::{ControlOutput, DesiredState, Measurement};
+use cdpr_core::closure::CableSet;
+use cdpr_core::control_loop::{ControlLoop, PeriodInput, PeriodOutput};
+use cdpr_core::controller::{ControlOutput, DesiredState};
 use cdpr_core::math::{Real, Tensions, Wrench};
 use cdpr_core::robot::CableRobot;
 use cdpr_core::supervisor::{FaultReason, SupervisorState};
@@ -76,21 +77,15 @@ pub struct StepRecord<const N: usize> {
 /// allocates nothing.
 #[derive(Clone, Debug)]
 pub struct Simulation<const N: usize> {
-    plant: CableRobot<N>,
+    robot: Emulator<N>,
     control: ControlLoop<N>,
     trajectory: Trajectory,
-    subject: Subject,
-    faults: FaultInjector<N>,
     dt: Real,
-    substeps: u32,
     tension_sensing: bool,
-    state: PlantState,
     step: u64,
     trajectory_time: Real,
-    applied: Option<Tensions<N>>,
     output: PeriodOutput<N>,
     model_is_plant: bool,
-    factor: TensionFactor,
 }
 
 impl<const N: usize> Simulation<N> {
@@ -112,25 +107,20 @@ impl<const N: usize> Simulation<N> {
         if start {
             control.start(0.0);
         }
+        let initial = PlantState {
+            pose: d0.pose,
+            velocity: d0.velocity,
+        };
         Self {
-            plant,
+            robot: Emulator::new(plant, subject, faults, dt, substeps, initial),
             control,
             trajectory,
-            subject,
-            faults,
             dt,
-            substeps,
             tension_sensing,
-            state: PlantState {
-                pose: d0.pose,
-                velocity: d0.velocity,
-            },
             step: 0,
             trajectory_time: 0.0,
-            applied: None,
             output: PeriodOutput::default(),
             model_is_plant,
-            factor: TensionFactor::new(),
         }
     }
 
@@ -146,7 +136,7 @@ impl<const N: usize> Simulation<N> {
 
     /// True state of the body.
     pub fn state(&self) -> &PlantState {
-        &self.state
+        self.robot.state()
     }
 
     /// Current time (s).
@@ -159,13 +149,13 @@ impl<const N: usize> Simulation<N> {
         let dt = self.dt;
         let t = self.time();
         let desired = self.trajectory.sample(self.trajectory_time);
-        let measurement = self.faults.measure(&self.state, t);
+        let measurement = self.robot.measure(t);
         let input = PeriodInput {
             time: t,
             dt,
             measurement,
             measured_tensions: if self.tension_sensing {
-                self.applied
+                self.robot.applied()
             } else {
                 None
             },
@@ -177,84 +167,33 @@ impl<const N: usize> Simulation<N> {
             return Err(SimError::Period { t, source: e });
         }
         let tensions = self.output.tensions;
-        let applied = self.faults.actuate(t, &tensions);
-        let truth = Measurement {
-            pose: self.state.pose,
-            velocity: self.state.velocity,
-        };
-        let subject = self.subject.wrench(&self.plant, &desired, &truth);
-        let inputs = HeldInputs {
-            tensions: applied,
-            subject,
-            disturbance: self.faults.disturbance(t),
-        };
+        let before = *self.robot.state();
         // the loop's kinematics are the true pose's when the measurement is exact and the
         // model is the plant: one evaluation fewer per period
         let exact = self.model_is_plant
-            && measurement.is_some_and(|m| m.measurement.pose == self.state.pose);
-        let truth_kin = match (exact, report.kinematics) {
-            (true, Some(k)) => k,
-            _ => self
-                .plant
-                .kinematics(&self.state.pose)
-                .map_err(|e| SimError::Period {
-                    t,
-                    source: PeriodError::Model(e),
-                })?,
-        };
-        let closure_margin = match (
-            exact,
-            report.closure_margin,
-            report.failed_cables.is_empty(),
-        ) {
-            (true, Some(m), true) => m,
-            _ => self
-                .factor
-                .compute(&truth_kin, CableSet::EMPTY)
-                .unwrap_or(Real::NEG_INFINITY),
-        };
-        let next = advance_from(
-            &self.plant,
-            &self.state,
-            &truth_kin,
-            &inputs,
-            dt,
-            self.substeps,
-        )
-        .map_err(|e| SimError::Period {
-            t,
-            source: PeriodError::Model(e),
-        })?;
-        if !next
-            .pose
-            .iter()
-            .chain(next.velocity.iter())
-            .all(|v| v.is_finite())
-        {
-            return Err(SimError::Diverged {
-                t,
-                pose: [self.state.pose.x, self.state.pose.y, self.state.pose.z],
-            });
-        }
+            && measurement.is_some_and(|m| m.measurement.pose == before.pose);
+        let kin = report.kinematics.filter(|_| exact);
+        let margin = report
+            .closure_margin
+            .filter(|_| exact && report.failed_cables.is_empty());
+        let done = self.robot.advance(t, &desired, &tensions, kin, margin)?;
         let record = StepRecord {
             t,
             desired,
-            state: self.state,
+            state: before,
             control: self.output.control,
             controlled: report.controlled,
             tensions,
-            applied,
+            applied: done.applied,
             saturated: report.saturated,
-            subject,
+            subject: done.subject,
             supervisor: report.state,
             tripped: report.tripped,
             rate_limited: report.rate_limited,
             failed_cables: report.failed_cables,
             hold_feasible: report.hold_feasible,
-            closure_margin,
+            closure_margin: done.closure_margin,
         };
-        self.state = next;
-        self.applied = Some(applied);
         self.step += 1;
         if report.state.is_controlling() {
             self.trajectory_time += dt;

@@ -1,0 +1,211 @@
+//! State estimation for robots without a pose sensor: the pose from measured cable lengths
+//! (forward kinematics) and the twist from length rates.
+//!
+//! The pose solves the length equations `l_i(q) = l_i,measured` in the least-squares sense by
+//! damped Gauss-Newton (Levenberg-Marquardt): with residual `r(q) = l(q) - l_measured` and
+//! its Jacobian, which is the cable Jacobian `J` of the kinematics (`l_dot = J q_dot`),
+//!
+//! ```text
+//! (J^T J + mu I) dq = -J^T r,    q <- q + dq  when |r| decreases (mu shrinks), else mu grows
+//! ```
+//!
+//! warm-started from the previous pose, for at most [`EstimatorConfig::max_iterations`]
+//! iterations. A consistent set of lengths leaves a residual at round-off; one that no pose
+//! explains (a slipped encoder, a wrong cable length offset) leaves a residual above
+//! [`EstimatorConfig::max_residual`] and is an error, never a pose. The twist is the
+//! least-squares solution `q_dot = (J^T J)^-1 J^T l_dot`. Allocation-free.
+
+use crate::controller::Measurement;
+use crate::math::{Matrix3, Pose, Real, Tensions, Twist, Vector2};
+use crate::robot::CableRobot;
+use thiserror::Error;
+
+/// Settings of the length-based estimator.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EstimatorConfig {
+    /// Most iterations per solve from a warm start. Default 20 (2-4 are typical at 1 kHz).
+    pub max_iterations: u32,
+    /// Most iterations from a cold start (the first solve). Default 200.
+    pub max_cold_iterations: u32,
+    /// Stop when the step is below this (m, rad). Default 1e-12.
+    pub step_tolerance: Real,
+    /// Largest RMS length residual (m) a consistent measurement may leave. Default 1e-3:
+    /// well above encoder quantisation (about 1e-5 m) and far below a slipped cable.
+    pub max_residual: Real,
+    /// Time constant (s) of a first-order low-pass on the twist; 0 (default) is none.
+    pub velocity_filter_time: Real,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            max_iterations: 20,
+            max_cold_iterations: 200,
+            step_tolerance: 1e-12,
+            max_residual: 1e-3,
+            velocity_filter_time: 0.0,
+        }
+    }
+}
+
+/// Why no pose was estimated.
+#[derive(Clone, Copy, Debug, Error, PartialEq)]
+pub enum EstimateError {
+    /// A length or rate is NaN, infinite or a length not positive.
+    #[error("a measured cable length or rate is not a finite number (lengths must be > 0)")]
+    NonFinite,
+    /// No pose explains the lengths: the RMS residual is above the limit.
+    #[error("the cable lengths are inconsistent: no pose explains them (RMS residual {residual:.3e} m, limit {limit:.1e} m)")]
+    Inconsistent {
+        /// RMS residual at the best pose found (m).
+        residual: Real,
+        /// The limit (m).
+        limit: Real,
+    },
+    /// The iteration ran out without converging, or met a singular Jacobian.
+    #[error("the pose estimate did not converge in {0} iterations")]
+    NotConverged(u32),
+}
+
+/// Estimates pose and twist from cable lengths and length rates. See the module docs.
+#[derive(Clone, Debug)]
+pub struct LengthEstimator<const N: usize> {
+    robot: CableRobot<N>,
+    config: EstimatorConfig,
+    last: Option<Pose>,
+    twist: Option<Twist>,
+}
+
+impl<const N: usize> LengthEstimator<N> {
+    /// An estimator for `robot` (the model: anchors and attachments).
+    pub fn new(robot: CableRobot<N>, config: EstimatorConfig) -> Self {
+        Self {
+            robot,
+            config,
+            last: None,
+            twist: None,
+        }
+    }
+
+    /// Starts the next solve from `pose` (e.g. the robot's homing pose).
+    pub fn set_guess(&mut self, pose: Pose) {
+        self.last = Some(pose);
+    }
+
+    /// Forgets the previous pose and twist (the next solve is cold).
+    pub fn reset(&mut self) {
+        self.last = None;
+        self.twist = None;
+    }
+
+    /// The pose and twist that explain `lengths` (m) and `rates` (m/s); `dt` (s) is the
+    /// period for the optional twist filter. On error the previous pose is kept.
+    pub fn estimate(
+        &mut self,
+        lengths: &Tensions<N>,
+        rates: &Tensions<N>,
+        dt: Real,
+    ) -> Result<Measurement, EstimateError> {
+        if !lengths.iter().all(|l| l.is_finite() && *l > 0.0) || !rates.iter().all(|r| r.is_finite()) {
+            return Err(EstimateError::NonFinite);
+        }
+        let (start, max_iterations) = match self.last {
+            Some(q) => (q, self.config.max_iterations),
+            None => (self.centre(), self.config.max_cold_iterations),
+        };
+        let pose = self.solve(lengths, start, max_iterations)?;
+        let kin = self
+            .robot
+            .kinematics(&pose)
+            .map_err(|_| EstimateError::NotConverged(max_iterations))?;
+        let j = &kin.jacobian;
+        let jtj = j.transpose() * j;
+        let inv = jtj
+            .try_inverse()
+            .ok_or(EstimateError::NotConverged(max_iterations))?;
+        let mut twist: Twist = inv * (j.transpose() * rates);
+        let tau = self.config.velocity_filter_time;
+        if tau > 0.0 {
+            if let Some(prev) = self.twist {
+                twist = prev + (twist - prev) * (dt / (tau + dt));
+            }
+        }
+        self.last = Some(pose);
+        self.twist = Some(twist);
+        Ok(Measurement {
+            pose,
+            velocity: twist,
+        })
+    }
+
+    /// The anchors' centroid at phi = 0: a cold start inside any sensible frame.
+    fn centre(&self) -> Pose {
+        let c = self
+            .robot
+            .cables
+            .iter()
+            .fold(Vector2::zeros(), |a, c| a + c.anchor)
+            / N as Real;
+        Pose::new(c.x, c.y, 0.0)
+    }
+
+    fn solve(
+        &self,
+        lengths: &Tensions<N>,
+        start: Pose,
+        max_iterations: u32,
+    ) -> Result<Pose, EstimateError> {
+        let cost_at = |q: &Pose| -> Option<(Real, crate::robot::Kinematics<N>)> {
+            let kin = self.robot.kinematics(q).ok()?;
+            Some(((kin.lengths - lengths).norm_squared(), kin))
+        };
+        let (mut cost, mut kin) = cost_at(&start).ok_or(EstimateError::NotConverged(0))?;
+        let mut q = start;
+        let mut mu = 1e-6;
+        let mut converged = false;
+        for _ in 0..max_iterations {
+            let r = kin.lengths - lengths;
+            let j = &kin.jacobian;
+            let g = j.transpose() * r;
+            let jtj = j.transpose() * j;
+            let mut accepted = false;
+            for _ in 0..30 {
+                let Some(inv) = (jtj + Matrix3::identity() * mu).try_inverse() else {
+                    mu *= 10.0;
+                    continue;
+                };
+                let step = -(inv * g);
+                let trial = q + step;
+                if let Some((c, k)) = cost_at(&trial) {
+                    if c <= cost {
+                        q = trial;
+                        cost = c;
+                        kin = k;
+                        mu = (mu * 0.1).max(1e-15);
+                        accepted = true;
+                        if step.norm() < self.config.step_tolerance {
+                            converged = true;
+                        }
+                        break;
+                    }
+                }
+                mu *= 10.0;
+            }
+            if converged || !accepted || cost == 0.0 {
+                converged = true;
+                break;
+            }
+        }
+        let rms = (cost / N as Real).sqrt();
+        if rms > self.config.max_residual {
+            return Err(EstimateError::Inconsistent {
+                residual: rms,
+                limit: self.config.max_residual,
+            });
+        }
+        if !converged && rms > 1e-9 {
+            return Err(EstimateError::NotConverged(max_iterations));
+        }
+        Ok(q)
+    }
+}

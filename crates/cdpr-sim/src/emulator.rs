@@ -1,0 +1,151 @@
+//! The simulated robot and patient, without a controller: what `Simulation` wraps around the
+//! control loop, and what `cdpr-aan plant` serves over UDP for hardware-in-the-loop tests.
+//! One period: report a measurement (with the scenario's faults), then hold the commanded
+//! tensions (with motor limits and cable breaks) and the subject's wrench for `dt` while RK4
+//! integrates eq. (1).
+
+use crate::SimError;
+use crate::faults::FaultInjector;
+use crate::plant::{HeldInputs, PlantState, advance_from};
+use crate::subject::Subject;
+use cdpr_core::closure::{CableSet, TensionFactor};
+use cdpr_core::control_loop::{PeriodError, TimedMeasurement};
+use cdpr_core::controller::{DesiredState, Measurement};
+use cdpr_core::math::{Real, Tensions, Wrench};
+use cdpr_core::robot::{CableRobot, Kinematics};
+
+/// What one period of the emulated robot did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Advanced<const N: usize> {
+    /// Tensions the cables really applied (N).
+    pub applied: Tensions<N>,
+    /// The subject's wrench (N, N, N m).
+    pub subject: Wrench,
+    /// Tension factor of the pose at the start of the period over all cables.
+    pub closure_margin: Real,
+}
+
+/// The emulated robot. Allocates only in `new`.
+#[derive(Clone, Debug)]
+pub struct Emulator<const N: usize> {
+    plant: CableRobot<N>,
+    subject: Subject,
+    faults: FaultInjector<N>,
+    dt: Real,
+    substeps: u32,
+    state: PlantState,
+    applied: Option<Tensions<N>>,
+    factor: TensionFactor,
+}
+
+impl<const N: usize> Emulator<N> {
+    /// A robot `plant` (the truth) with a `subject` in it, `faults`, period `dt` (s) and
+    /// `substeps` RK4 steps per period, starting at `initial`.
+    pub fn new(
+        plant: CableRobot<N>,
+        subject: Subject,
+        faults: FaultInjector<N>,
+        dt: Real,
+        substeps: u32,
+        initial: PlantState,
+    ) -> Self {
+        Self {
+            plant,
+            subject,
+            faults,
+            dt,
+            substeps,
+            state: initial,
+            applied: None,
+            factor: TensionFactor::new(),
+        }
+    }
+
+    /// The true robot.
+    pub fn plant(&self) -> &CableRobot<N> {
+        &self.plant
+    }
+
+    /// The true state of the body.
+    pub fn state(&self) -> &PlantState {
+        &self.state
+    }
+
+    /// The tensions the cables applied in the previous period (what load cells read).
+    pub fn applied(&self) -> Option<Tensions<N>> {
+        self.applied
+    }
+
+    /// What the pose sensor reports at time `t`: noisy, late or nothing, per the faults.
+    pub fn measure(&mut self, t: Real) -> Option<TimedMeasurement> {
+        self.faults.measure(&self.state, t)
+    }
+
+    /// What winch encoders report: the true cable lengths (m) and length rates (m/s).
+    pub fn lengths(&self) -> Result<(Tensions<N>, Tensions<N>), SimError> {
+        let kin = self.plant.kinematics(&self.state.pose).map_err(|e| SimError::Period {
+            t: 0.0,
+            source: PeriodError::Model(e),
+        })?;
+        Ok((kin.lengths, kin.jacobian * self.state.velocity))
+    }
+
+    /// Holds `commanded` tensions (N) for one period starting at `t` (s), with the subject
+    /// following `desired`. `kin` may pass the kinematics of the current true pose when the
+    /// caller has them, `margin` its tension factor.
+    pub fn advance(
+        &mut self,
+        t: Real,
+        desired: &DesiredState,
+        commanded: &Tensions<N>,
+        kin: Option<Kinematics<N>>,
+        margin: Option<Real>,
+    ) -> Result<Advanced<N>, SimError> {
+        let model = |e| SimError::Period {
+            t,
+            source: PeriodError::Model(e),
+        };
+        let applied = self.faults.actuate(t, commanded);
+        let truth = Measurement {
+            pose: self.state.pose,
+            velocity: self.state.velocity,
+        };
+        let subject = self.subject.wrench(&self.plant, desired, &truth);
+        let inputs = HeldInputs {
+            tensions: applied,
+            subject,
+            disturbance: self.faults.disturbance(t),
+        };
+        let kin = match kin {
+            Some(k) => k,
+            None => self.plant.kinematics(&self.state.pose).map_err(model)?,
+        };
+        let closure_margin = match margin {
+            Some(m) => m,
+            None => self
+                .factor
+                .compute(&kin, CableSet::EMPTY)
+                .unwrap_or(Real::NEG_INFINITY),
+        };
+        let next = advance_from(&self.plant, &self.state, &kin, &inputs, self.dt, self.substeps)
+            .map_err(model)?;
+        if !next
+            .pose
+            .iter()
+            .chain(next.velocity.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(SimError::Diverged {
+                t,
+                pose: [self.state.pose.x, self.state.pose.y, self.state.pose.z],
+            });
+        }
+        self.state = next;
+        self.applied = Some(applied);
+        Ok(Advanced {
+            applied,
+            subject,
+            closure_margin,
+        })
+    }
+}
