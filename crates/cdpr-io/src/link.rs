@@ -1,0 +1,301 @@
+//! The robot link: one measurement in, one command out, per period. [`UdpLink`] speaks
+//! protocol v1 over UDP; EtherCAT (`ethercrab`) or a ROS 2 bridge (Zenoh) would be other
+//! implementations of [`RobotLink`].
+
+use crate::IoError;
+use crate::protocol::{
+    COMMAND_SIZE, CommandPacket, HELLO, MEASUREMENT_SIZE, MeasurementPacket, SequenceFilter,
+};
+use std::net::{SocketAddr, UdpSocket};
+use std::time::Duration;
+
+/// Counters of a link, for the session summary.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct LinkStats {
+    /// Measurements accepted.
+    pub received: u64,
+    /// Datagrams dropped for their size, magic, version, kind or cable count.
+    pub malformed: u64,
+    /// Measurements dropped as stale or reordered (sequence not newer than the last).
+    pub out_of_order: u64,
+    /// Sequence numbers never seen (lost on the way).
+    pub lost: u64,
+    /// Periods that ran without a measurement (timed out).
+    pub missing: u64,
+    /// Measurements that arrived after their period had already run without them.
+    pub late: u64,
+    /// Commands sent.
+    pub sent: u64,
+}
+
+/// One measurement in, one command out.
+pub trait RobotLink {
+    /// Waits at most `timeout` for the next new measurement; `Ok(None)` when none came.
+    fn receive(&mut self, timeout: Duration) -> Result<Option<MeasurementPacket>, IoError>;
+    /// Takes the newest measurement already waiting, without blocking.
+    fn receive_latest(&mut self) -> Result<Option<MeasurementPacket>, IoError>;
+    /// Sends one command.
+    fn send(&mut self, command: &CommandPacket) -> Result<(), IoError>;
+    /// The counters so far.
+    fn stats(&self) -> LinkStats;
+    /// Counts a period that ran without a measurement.
+    fn count_missing(&mut self);
+}
+
+/// Protocol v1 over UDP, controller side, talking to one robot.
+#[derive(Debug)]
+pub struct UdpLink {
+    socket: UdpSocket,
+    filter: SequenceFilter,
+    stats: LinkStats,
+    buf: [u8; 512],
+    out: [u8; COMMAND_SIZE],
+    missed_since: u64,
+}
+
+impl UdpLink {
+    /// A socket connected to `robot` (datagrams from anyone else are ignored by the kernel).
+    pub fn connect(robot: SocketAddr) -> Result<Self, IoError> {
+        let local: SocketAddr = if robot.ip().is_loopback() {
+            "127.0.0.1:0"
+        } else if robot.is_ipv4() {
+            "0.0.0.0:0"
+        } else {
+            "[::]:0"
+        }
+        .parse()
+        .map_err(|_| IoError::Address(robot.to_string()))?;
+        let socket = UdpSocket::bind(local).map_err(|e| IoError::Socket(robot, e))?;
+        socket.connect(robot).map_err(|e| IoError::Socket(robot, e))?;
+        Ok(Self {
+            socket,
+            filter: SequenceFilter::default(),
+            stats: LinkStats::default(),
+            buf: [0; 512],
+            out: [0; COMMAND_SIZE],
+            missed_since: 0,
+        })
+    }
+
+    /// Sends hello every 100 ms until the robot's first measurement arrives, at most
+    /// `timeout`; returns that measurement.
+    pub fn wait_for_robot(&mut self, timeout: Duration) -> Result<MeasurementPacket, IoError> {
+        let start = std::time::Instant::now();
+        while start.elapsed() < timeout {
+            // a refused datagram (nobody listening yet) is not an error here
+            let _ = self.socket.send(&HELLO);
+            if let Some(m) = self.receive(Duration::from_millis(100))? {
+                return Ok(m);
+            }
+        }
+        Err(IoError::NoRobot(timeout.as_secs_f64()))
+    }
+
+    fn take(&mut self, n: usize) -> Option<MeasurementPacket> {
+        match MeasurementPacket::decode(&self.buf[..n]) {
+            Err(_) => {
+                self.stats.malformed += 1;
+                None
+            }
+            Ok(m) => {
+                let before = self.filter;
+                if self.filter.accept(m.sequence) {
+                    self.stats.received += 1;
+                    let gaps = self.filter.gaps - before.gaps;
+                    // a measurement whose period already ran without it: late, not lost
+                    if gaps == 0 && self.missed_since > 0 {
+                        self.stats.late += 1;
+                    }
+                    self.stats.lost = self.filter.gaps;
+                    self.missed_since = 0;
+                    Some(m)
+                } else {
+                    self.stats.out_of_order = self.filter.out_of_order;
+                    None
+                }
+            }
+        }
+    }
+
+    fn recv_once(&mut self) -> Result<Option<usize>, IoError> {
+        match self.socket.recv(&mut self.buf) {
+            Ok(n) => Ok(Some(n)),
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock
+                        | std::io::ErrorKind::TimedOut
+                        | std::io::ErrorKind::Interrupted
+                        | std::io::ErrorKind::ConnectionRefused
+                ) =>
+            {
+                Ok(None)
+            }
+            Err(e) => Err(IoError::Receive(e)),
+        }
+    }
+}
+
+impl RobotLink for UdpLink {
+    fn receive(&mut self, timeout: Duration) -> Result<Option<MeasurementPacket>, IoError> {
+        let deadline = std::time::Instant::now() + timeout;
+        self.socket
+            .set_nonblocking(false)
+            .map_err(IoError::Receive)?;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.socket
+                .set_read_timeout(Some(left.max(Duration::from_micros(10))))
+                .map_err(IoError::Receive)?;
+            match self.recv_once()? {
+                None => continue,
+                Some(n) => {
+                    if let Some(m) = self.take(n) {
+                        return Ok(Some(m));
+                    }
+                }
+            }
+        }
+    }
+
+    fn receive_latest(&mut self) -> Result<Option<MeasurementPacket>, IoError> {
+        self.socket.set_nonblocking(true).map_err(IoError::Receive)?;
+        let mut newest = None;
+        while let Some(n) = self.recv_once()? {
+            if let Some(m) = self.take(n) {
+                newest = Some(m);
+            }
+        }
+        Ok(newest)
+    }
+
+    fn send(&mut self, command: &CommandPacket) -> Result<(), IoError> {
+        command.encode(&mut self.out);
+        match self.socket.send(&self.out) {
+            Ok(_) => {
+                self.stats.sent += 1;
+                Ok(())
+            }
+            // the robot's port is closed (it stopped): the watchdog will say so
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => Ok(()),
+            Err(e) => Err(IoError::Send(e)),
+        }
+    }
+
+    fn stats(&self) -> LinkStats {
+        self.stats
+    }
+
+    fn count_missing(&mut self) {
+        self.stats.missing += 1;
+        self.missed_since += 1;
+    }
+}
+
+/// The robot's side of protocol v1 over UDP (what `cdpr-aan plant` runs): waits for a
+/// controller's hello, then streams measurements to it and reads its commands.
+#[derive(Debug)]
+pub struct UdpRobot {
+    socket: UdpSocket,
+    controller: Option<SocketAddr>,
+    buf: [u8; 512],
+    out: [u8; MEASUREMENT_SIZE],
+    /// Command datagrams dropped for their size or content.
+    pub malformed: u64,
+}
+
+impl UdpRobot {
+    /// Listens on `addr`.
+    pub fn bind(addr: SocketAddr) -> Result<Self, IoError> {
+        let socket = UdpSocket::bind(addr).map_err(|e| IoError::Socket(addr, e))?;
+        Ok(Self {
+            socket,
+            controller: None,
+            buf: [0; 512],
+            out: [0; MEASUREMENT_SIZE],
+            malformed: 0,
+        })
+    }
+
+    /// The address it listens on (useful with port 0).
+    pub fn local_addr(&self) -> Result<SocketAddr, IoError> {
+        self.socket.local_addr().map_err(IoError::Receive)
+    }
+
+    /// Blocks until a controller says hello (at most `timeout`); returns its address.
+    pub fn wait_for_controller(&mut self, timeout: Duration) -> Result<SocketAddr, IoError> {
+        let start = std::time::Instant::now();
+        while start.elapsed() < timeout {
+            self.socket
+                .set_read_timeout(Some(Duration::from_millis(100)))
+                .map_err(IoError::Receive)?;
+            if let Ok((n, from)) = self.socket.recv_from(&mut self.buf) {
+                if crate::protocol::is_hello(&self.buf[..n]) {
+                    self.controller = Some(from);
+                    return Ok(from);
+                }
+            }
+        }
+        Err(IoError::NoController(timeout.as_secs_f64()))
+    }
+
+    /// Sends a measurement to the controller.
+    pub fn send(&mut self, m: &MeasurementPacket) -> Result<(), IoError> {
+        let Some(to) = self.controller else {
+            return Ok(());
+        };
+        m.encode(&mut self.out);
+        match self.socket.send_to(&self.out, to) {
+            Ok(_) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => Ok(()),
+            Err(e) => Err(IoError::Send(e)),
+        }
+    }
+
+    /// Waits at most `timeout` for the command answering measurement `sequence`; older
+    /// commands are skipped, hellos ignored.
+    pub fn receive_command(
+        &mut self,
+        sequence: u32,
+        timeout: Duration,
+    ) -> Result<Option<CommandPacket>, IoError> {
+        let deadline = std::time::Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(std::time::Instant::now());
+            if left.is_zero() {
+                return Ok(None);
+            }
+            self.socket
+                .set_read_timeout(Some(left.max(Duration::from_micros(10))))
+                .map_err(IoError::Receive)?;
+            match self.socket.recv_from(&mut self.buf) {
+                Ok((n, from)) => {
+                    if Some(from) != self.controller {
+                        continue;
+                    }
+                    match CommandPacket::decode(&self.buf[..n]) {
+                        Ok(c) if c.sequence_echo == sequence => return Ok(Some(c)),
+                        Ok(_) => continue,
+                        Err(_) => {
+                            if !crate::protocol::is_hello(&self.buf[..n]) {
+                                self.malformed += 1;
+                            }
+                        }
+                    }
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        std::io::ErrorKind::WouldBlock
+                            | std::io::ErrorKind::TimedOut
+                            | std::io::ErrorKind::Interrupted
+                            | std::io::ErrorKind::ConnectionRefused
+                    ) => {}
+                Err(e) => return Err(IoError::Receive(e)),
+            }
+        }
+    }
+}

@@ -1,0 +1,357 @@
+//! The UDP robot protocol, version 1 (`docs/protocol.md` is the reference for the robot side).
+//!
+//! Fixed-size little-endian datagrams. The robot sends a [`MeasurementPacket`] every period; the
+//! controller answers each with a [`CommandPacket`] that echoes its sequence number. Before the
+//! first measurement the controller sends [`HELLO`] so the robot knows where to stream.
+//! Arrays always hold [`MAX_CABLES`] entries; only the first `cables` are meaningful.
+//!
+//! Decoding never panics and never trusts a length: a datagram of the wrong size, magic,
+//! version or kind is an error value the caller counts and drops.
+
+use thiserror::Error;
+
+/// `b"CDPR"`: the first four bytes of every datagram.
+pub const MAGIC: [u8; 4] = *b"CDPR";
+/// The protocol version this crate speaks.
+pub const VERSION: u16 = 1;
+/// Entries of every per-cable array.
+pub const MAX_CABLES: usize = 8;
+/// Kind of a measurement datagram (robot to controller).
+pub const KIND_MEASUREMENT: u16 = 1;
+/// Kind of a command datagram (controller to robot).
+pub const KIND_COMMAND: u16 = 2;
+/// Kind of the hello datagram (controller to robot, before the session).
+pub const KIND_HELLO: u16 = 3;
+/// Size of a measurement datagram (bytes).
+pub const MEASUREMENT_SIZE: usize = 280;
+/// Size of a command datagram (bytes).
+pub const COMMAND_SIZE: usize = 96;
+/// Size of the hello datagram (bytes).
+pub const HELLO_SIZE: usize = 16;
+
+/// Measurement flag: `pose` and `twist` are valid (a pose sensor).
+pub const FLAG_POSE: u32 = 1 << 0;
+/// Measurement flag: `lengths` and `length_rates` are valid (winch encoders).
+pub const FLAG_LENGTHS: u32 = 1 << 1;
+/// Measurement flag: `tensions` are valid (load cells or motor current).
+pub const FLAG_TENSIONS: u32 = 1 << 2;
+/// Measurement status bit: the robot's hardware emergency stop is pressed.
+pub const STATUS_ESTOP: u32 = 1 << 8;
+/// Measurement status bit: the robot ends the session (the last datagram).
+pub const STATUS_END: u32 = 1 << 9;
+
+/// Command flag: the controller ends the session.
+pub const COMMAND_END: u8 = 1 << 0;
+
+/// The hello datagram: magic, version, kind, cable count, zeros.
+pub const HELLO: [u8; HELLO_SIZE] = {
+    let mut h = [0u8; HELLO_SIZE];
+    h[0] = MAGIC[0];
+    h[1] = MAGIC[1];
+    h[2] = MAGIC[2];
+    h[3] = MAGIC[3];
+    h[4] = VERSION as u8;
+    h[6] = KIND_HELLO as u8;
+    h
+};
+
+/// What the robot measured at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MeasurementPacket {
+    /// Sequence number, +1 every period (wraps).
+    pub sequence: u32,
+    /// [`FLAG_POSE`], [`FLAG_LENGTHS`], [`FLAG_TENSIONS`] and status bits.
+    pub flags: u32,
+    /// Robot clock at the instant the state was sampled (ns): the time of validity.
+    pub robot_time_ns: u64,
+    /// `controller_stamp_ns` of the last command the robot received (0 before any).
+    pub echo_stamp_ns: u64,
+    /// Number of cables (4 to 8).
+    pub cables: u8,
+    /// Pose x, y, phi (m, m, rad).
+    pub pose: [f64; 3],
+    /// Twist (m/s, m/s, rad/s).
+    pub twist: [f64; 3],
+    /// Cable lengths (m).
+    pub lengths: [f64; MAX_CABLES],
+    /// Cable length rates (m/s).
+    pub length_rates: [f64; MAX_CABLES],
+    /// Measured tensions (N).
+    pub tensions: [f64; MAX_CABLES],
+}
+
+/// What the controller commands for one period.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CommandPacket {
+    /// The measurement sequence number this answers.
+    pub sequence_echo: u32,
+    /// The controller's own counter, +1 per command.
+    pub command_sequence: u32,
+    /// The controller's monotonic clock when it sent this (ns), echoed back by the robot.
+    pub controller_stamp_ns: u64,
+    /// 0 ready, 1 running, 2 degraded, 3 holding.
+    pub mode: u8,
+    /// The trip reason code (`FaultReason::code`), 0 for none.
+    pub reason: u8,
+    /// Number of cables.
+    pub cables: u8,
+    /// [`COMMAND_END`].
+    pub flags: u8,
+    /// Tensions to apply (N).
+    pub tensions: [f64; MAX_CABLES],
+}
+
+/// Why a datagram was dropped.
+#[derive(Clone, Copy, Debug, Error, PartialEq, Eq)]
+pub enum DecodeError {
+    /// Not the size of its kind.
+    #[error("datagram of {found} bytes, expected {expected}")]
+    Size {
+        /// Bytes received.
+        found: usize,
+        /// Bytes of this kind.
+        expected: usize,
+    },
+    /// The first four bytes are not `CDPR`.
+    #[error("datagram without the CDPR magic")]
+    Magic,
+    /// Another protocol version.
+    #[error("protocol version {0}, this side speaks 1")]
+    Version(u16),
+    /// Another kind than expected.
+    #[error("datagram of kind {0} where another was expected")]
+    Kind(u16),
+    /// A cable count outside 4 to 8.
+    #[error("cable count {0}, expected 4 to 8")]
+    Cables(u8),
+}
+
+struct Writer<'a> {
+    buf: &'a mut [u8],
+    at: usize,
+}
+
+impl Writer<'_> {
+    fn bytes(&mut self, b: &[u8]) {
+        self.buf[self.at..self.at + b.len()].copy_from_slice(b);
+        self.at += b.len();
+    }
+    fn u8(&mut self, v: u8) {
+        self.bytes(&[v]);
+    }
+    fn u16(&mut self, v: u16) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn u32(&mut self, v: u32) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn f64s(&mut self, v: &[f64]) {
+        for x in v {
+            self.bytes(&x.to_le_bytes());
+        }
+    }
+    fn zeros(&mut self, n: usize) {
+        for _ in 0..n {
+            self.u8(0);
+        }
+    }
+}
+
+struct Reader<'a> {
+    buf: &'a [u8],
+    at: usize,
+}
+
+impl Reader<'_> {
+    fn take<const K: usize>(&mut self) -> [u8; K] {
+        let mut out = [0u8; K];
+        out.copy_from_slice(&self.buf[self.at..self.at + K]);
+        self.at += K;
+        out
+    }
+    fn u8(&mut self) -> u8 {
+        self.take::<1>()[0]
+    }
+    fn u16(&mut self) -> u16 {
+        u16::from_le_bytes(self.take())
+    }
+    fn u32(&mut self) -> u32 {
+        u32::from_le_bytes(self.take())
+    }
+    fn u64(&mut self) -> u64 {
+        u64::from_le_bytes(self.take())
+    }
+    fn f64s<const K: usize>(&mut self) -> [f64; K] {
+        core::array::from_fn(|_| f64::from_le_bytes(self.take()))
+    }
+    fn skip(&mut self, n: usize) {
+        self.at += n;
+    }
+}
+
+/// Checks size, magic, version and kind; returns a reader past the 8-byte header.
+fn header(buf: &[u8], kind: u16, size: usize) -> Result<Reader<'_>, DecodeError> {
+    if buf.len() < 8 {
+        return Err(DecodeError::Size {
+            found: buf.len(),
+            expected: size,
+        });
+    }
+    let mut r = Reader { buf, at: 0 };
+    if r.take::<4>() != MAGIC {
+        return Err(DecodeError::Magic);
+    }
+    let version = r.u16();
+    if version != VERSION {
+        return Err(DecodeError::Version(version));
+    }
+    let k = r.u16();
+    if k != kind {
+        return Err(DecodeError::Kind(k));
+    }
+    if buf.len() != size {
+        return Err(DecodeError::Size {
+            found: buf.len(),
+            expected: size,
+        });
+    }
+    Ok(r)
+}
+
+fn cables_ok(n: u8) -> Result<u8, DecodeError> {
+    if (4..=MAX_CABLES as u8).contains(&n) {
+        Ok(n)
+    } else {
+        Err(DecodeError::Cables(n))
+    }
+}
+
+impl MeasurementPacket {
+    /// Writes the datagram into `buf`.
+    pub fn encode(&self, buf: &mut [u8; MEASUREMENT_SIZE]) {
+        let mut w = Writer { buf, at: 0 };
+        w.bytes(&MAGIC);
+        w.u16(VERSION);
+        w.u16(KIND_MEASUREMENT);
+        w.u32(self.sequence);
+        w.u32(self.flags);
+        w.u64(self.robot_time_ns);
+        w.u64(self.echo_stamp_ns);
+        w.u8(self.cables);
+        w.zeros(7);
+        w.f64s(&self.pose);
+        w.f64s(&self.twist);
+        w.f64s(&self.lengths);
+        w.f64s(&self.length_rates);
+        w.f64s(&self.tensions);
+        debug_assert_eq!(w.at, MEASUREMENT_SIZE);
+    }
+
+    /// Reads a datagram; see [`DecodeError`].
+    pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
+        let mut r = header(buf, KIND_MEASUREMENT, MEASUREMENT_SIZE)?;
+        let sequence = r.u32();
+        let flags = r.u32();
+        let robot_time_ns = r.u64();
+        let echo_stamp_ns = r.u64();
+        let cables = cables_ok(r.u8())?;
+        r.skip(7);
+        Ok(Self {
+            sequence,
+            flags,
+            robot_time_ns,
+            echo_stamp_ns,
+            cables,
+            pose: r.f64s(),
+            twist: r.f64s(),
+            lengths: r.f64s(),
+            length_rates: r.f64s(),
+            tensions: r.f64s(),
+        })
+    }
+}
+
+impl CommandPacket {
+    /// Writes the datagram into `buf`.
+    pub fn encode(&self, buf: &mut [u8; COMMAND_SIZE]) {
+        let mut w = Writer { buf, at: 0 };
+        w.bytes(&MAGIC);
+        w.u16(VERSION);
+        w.u16(KIND_COMMAND);
+        w.u32(self.sequence_echo);
+        w.u32(self.command_sequence);
+        w.u64(self.controller_stamp_ns);
+        w.u8(self.mode);
+        w.u8(self.reason);
+        w.u8(self.cables);
+        w.u8(self.flags);
+        w.zeros(4);
+        w.f64s(&self.tensions);
+        debug_assert_eq!(w.at, COMMAND_SIZE);
+    }
+
+    /// Reads a datagram; see [`DecodeError`].
+    pub fn decode(buf: &[u8]) -> Result<Self, DecodeError> {
+        let mut r = header(buf, KIND_COMMAND, COMMAND_SIZE)?;
+        let sequence_echo = r.u32();
+        let command_sequence = r.u32();
+        let controller_stamp_ns = r.u64();
+        let mode = r.u8();
+        let reason = r.u8();
+        let cables = cables_ok(r.u8())?;
+        let flags = r.u8();
+        r.skip(4);
+        Ok(Self {
+            sequence_echo,
+            command_sequence,
+            controller_stamp_ns,
+            mode,
+            reason,
+            cables,
+            flags,
+            tensions: r.f64s(),
+        })
+    }
+}
+
+/// Whether `buf` is a hello datagram.
+pub fn is_hello(buf: &[u8]) -> bool {
+    header(buf, KIND_HELLO, HELLO_SIZE).is_ok()
+}
+
+/// Accepts only sequence numbers newer than the last accepted one (modulo 2^32, within
+/// half the range), and counts what it drops.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SequenceFilter {
+    last: Option<u32>,
+    /// Datagrams older than or equal to the last accepted (stale or reordered).
+    pub out_of_order: u64,
+    /// Sequence numbers skipped (lost on the way).
+    pub gaps: u64,
+}
+
+impl SequenceFilter {
+    /// Whether `seq` is new; updates the counters.
+    pub fn accept(&mut self, seq: u32) -> bool {
+        match self.last {
+            None => {
+                self.last = Some(seq);
+                true
+            }
+            Some(last) => {
+                let ahead = seq.wrapping_sub(last);
+                if ahead == 0 || ahead > u32::MAX / 2 {
+                    self.out_of_order += 1;
+                    false
+                } else {
+                    self.gaps += u64::from(ahead - 1);
+                    self.last = Some(seq);
+                    true
+                }
+            }
+        }
+    }
+}
