@@ -6,6 +6,7 @@ use crate::metrics::{CycleAccumulator, CycleMetrics};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::scenario::Scenario;
+use crate::emulator::Emulator;
 use crate::simulation::{Simulation, SimulationParts};
 use crate::trajectory::Trajectory;
 use crate::{SimError, weights, with_cables};
@@ -267,19 +268,16 @@ pub fn run(
     with_cables!(file.cables.len(), N => run_with::<N>(scenario, &file.build::<N>()?, options, observer))
 }
 
-/// Builds the simulation of `scenario` on `nominal` (the robot of its file), starting from
-/// `initial` weights (the scenario's own when `None`): the control loop, the true plant
-/// with the scenario's faults, the trajectory and the subject. No run, no output.
-pub fn build<const N: usize>(
+/// The control loop of `scenario` on `nominal` (the robot of its file): its controller
+/// from `initial` weights (the scenario's own when `None`), its supervisor and distribution
+/// method, on the model the controller believes in (the nominal robot with the scenario's
+/// model errors). What `simulate` and `serve` both run.
+pub fn control_loop<const N: usize>(
     scenario: &Scenario,
     nominal: &CableRobot<N>,
     initial: Option<&[Wrench]>,
-) -> Result<Simulation<N>, SimError> {
+) -> Result<ControlLoop<N>, SimError> {
     let method = scenario.simulation.method(N)?;
-    scenario.faults.validate_for(N)?;
-    let trajectory = scenario.trajectory()?;
-    let s = &scenario.simulation;
-    check_trajectory(nominal, &trajectory, s.dt)?;
     let config = scenario.controller.config();
     let neurons = config.neurons();
     let w0 = match initial {
@@ -297,9 +295,6 @@ pub fn build<const N: usize>(
             filtered_error_accel: Default::default(),
         })
         .map_err(|e| SimError::Weights(format!("initial weights: {e}")))?;
-    let faults = &scenario.faults;
-    let plant = faults.plant(nominal);
-    let model = faults.model(nominal);
     let loop_config = LoopConfig {
         method,
         supervisor: scenario
@@ -307,21 +302,56 @@ pub fn build<const N: usize>(
             .enabled
             .then(|| scenario.supervisor.config()),
     };
-    let control = ControlLoop::new(model, controller, loop_config).map_err(|e| match e {
+    ControlLoop::new(scenario.faults.model(nominal), controller, loop_config).map_err(|e| match e {
         cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::Config {
             field: format!("supervisor.{}", e.field),
             message: format!("{} is invalid: expected {}", e.value, e.expected),
         },
         other => SimError::Loop(other),
-    })?;
+    })
+}
+
+/// The emulated robot of `scenario` on `nominal`: the true plant with the scenario's
+/// faults and subject, starting on the trajectory; and the trajectory (the subject follows it).
+pub fn emulator<const N: usize>(
+    scenario: &Scenario,
+    nominal: &CableRobot<N>,
+) -> Result<(Emulator<N>, Trajectory), SimError> {
+    scenario.faults.validate_for(N)?;
+    let trajectory = scenario.trajectory()?;
+    let s = &scenario.simulation;
+    check_trajectory(nominal, &trajectory, s.dt)?;
+    let d0 = trajectory.sample(0.0);
+    let initial = PlantState {
+        pose: d0.pose,
+        velocity: d0.velocity,
+    };
+    let robot = Emulator::new(
+        scenario.faults.plant(nominal),
+        scenario.subject.subject(),
+        FaultInjector::new(&scenario.faults),
+        s.dt,
+        s.rk4_substeps,
+        initial,
+    );
+    Ok((robot, trajectory))
+}
+
+/// Builds the simulation of `scenario` on `nominal` (the robot of its file), starting from
+/// `initial` weights (the scenario's own when `None`): the control loop around the emulated
+/// robot. No run, no output.
+pub fn build<const N: usize>(
+    scenario: &Scenario,
+    nominal: &CableRobot<N>,
+    initial: Option<&[Wrench]>,
+) -> Result<Simulation<N>, SimError> {
+    let (robot, trajectory) = emulator(scenario, nominal)?;
+    let control = control_loop(scenario, nominal, initial)?;
     Ok(Simulation::new(SimulationParts {
-        plant,
+        robot,
         control,
         trajectory,
-        subject: scenario.subject.subject(),
-        faults: FaultInjector::new(faults),
-        dt: s.dt,
-        substeps: s.rk4_substeps,
+        dt: scenario.simulation.dt,
         tension_sensing: scenario.supervisor.tension_sensing,
         start: true,
     }))

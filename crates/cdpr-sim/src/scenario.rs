@@ -45,6 +45,8 @@ pub struct Scenario {
     pub faults: FaultSection,
     /// The safety supervisor between controller and motors.
     pub supervisor: SupervisorSection,
+    /// The robot link of `cdpr-aan serve` (ignored by `simulate`).
+    pub link: LinkSection,
     /// Folder that relative paths are resolved against (the scenario file's folder).
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -63,7 +65,25 @@ impl Default for Scenario {
             simulation: SimulationSection::default(),
             faults: FaultSection::default(),
             supervisor: SupervisorSection::default(),
+            link: LinkSection::default(),
             base_dir: PathBuf::from("."),
+        }
+    }
+}
+
+/// `[link]`: the robot link of `cdpr-aan serve`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkSection {
+    /// Control periods without a measurement from the robot before the watchdog trips, in
+    /// place of `supervisor.watchdog_periods` (20 at 1 kHz, like Franka's FCI). Default 20.
+    pub watchdog_periods: u32,
+}
+
+impl Default for LinkSection {
+    fn default() -> Self {
+        Self {
+            watchdog_periods: 20,
         }
     }
 }
@@ -499,6 +519,12 @@ impl Scenario {
         )?;
         self.faults.validate()?;
         self.supervisor.validate()?;
+        if self.link.watchdog_periods == 0 {
+            return Err(field_error(
+                "link.watchdog_periods",
+                "0 is invalid: expected at least 1 period",
+            ));
+        }
         Ok(())
     }
 

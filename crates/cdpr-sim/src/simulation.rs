@@ -4,34 +4,25 @@
 
 use crate::SimError;
 use crate::emulator::Emulator;
-use crate::faults::FaultInjector;
 use crate::plant::PlantState;
-use crate::subject::Subject;
 use crate::trajectory::Trajectory;
 use cdpr_core::closure::CableSet;
 use cdpr_core::control_loop::{ControlLoop, PeriodInput, PeriodOutput};
 use cdpr_core::controller::{ControlOutput, DesiredState};
 use cdpr_core::math::{Real, Tensions, Wrench};
-use cdpr_core::robot::CableRobot;
 use cdpr_core::supervisor::{FaultReason, SupervisorState};
 
 /// Everything a [`Simulation`] is made of.
 #[derive(Clone, Debug)]
 pub struct SimulationParts<const N: usize> {
-    /// The true robot (what the cables and body really do).
-    pub plant: CableRobot<N>,
+    /// The emulated robot and patient (plant, subject, faults), at the trajectory's start.
+    pub robot: Emulator<N>,
     /// The control loop, built on the model the controller believes in.
     pub control: ControlLoop<N>,
     /// The desired motion.
     pub trajectory: Trajectory,
-    /// The person in the robot.
-    pub subject: Subject,
-    /// Faults and uncertainty.
-    pub faults: FaultInjector<N>,
     /// Control period (s).
     pub dt: Real,
-    /// RK4 steps per period.
-    pub substeps: u32,
     /// Feed measured (applied) tensions to the supervisor.
     pub tension_sensing: bool,
     /// Start the supervisor at t = 0 (otherwise it stays Ready and holds).
@@ -89,30 +80,23 @@ pub struct Simulation<const N: usize> {
 }
 
 impl<const N: usize> Simulation<N> {
-    /// A simulation starting on the trajectory: `q(0) = q_d(0)`, `q_dot(0) = q_d_dot(0)`.
+    /// A simulation of `parts` (the robot usually starts on the trajectory: `q(0) = q_d(0)`,
+    /// `q_dot(0) = q_d_dot(0)`, see [`crate::run::emulator`]).
     pub fn new(parts: SimulationParts<N>) -> Self {
         let SimulationParts {
-            plant,
+            robot,
             mut control,
             trajectory,
-            subject,
-            faults,
             dt,
-            substeps,
             tension_sensing,
             start,
         } = parts;
-        let d0 = trajectory.sample(0.0);
-        let model_is_plant = *control.robot() == plant;
+        let model_is_plant = control.robot() == robot.plant();
         if start {
             control.start(0.0);
         }
-        let initial = PlantState {
-            pose: d0.pose,
-            velocity: d0.velocity,
-        };
         Self {
-            robot: Emulator::new(plant, subject, faults, dt, substeps, initial),
+            robot,
             control,
             trajectory,
             dt,

@@ -131,14 +131,24 @@ fn ready_loop_holds_the_body_still_for_2_s() {
     let controller = Controller::new(ControllerConfig::paper()).unwrap();
     let control =
         ControlLoop::new(robot.clone(), controller, LoopConfig::for_robot(&robot)).unwrap();
+    let trajectory = Trajectory::Spline(still);
+    let d0 = trajectory.sample(0.0);
+    let emulated = cdpr_sim::emulator::Emulator::new(
+        robot,
+        cdpr_sim::subject::Subject::Passive,
+        cdpr_sim::faults::FaultInjector::new(&Default::default()),
+        1e-3,
+        1,
+        cdpr_sim::plant::PlantState {
+            pose: d0.pose,
+            velocity: d0.velocity,
+        },
+    );
     let mut sim = Simulation::new(SimulationParts {
-        plant: robot,
+        robot: emulated,
         control,
-        trajectory: Trajectory::Spline(still),
-        subject: cdpr_sim::subject::Subject::Passive,
-        faults: cdpr_sim::faults::FaultInjector::new(&Default::default()),
+        trajectory,
         dt: 1e-3,
-        substeps: 1,
         tension_sensing: true,
         start: false,
     });
