@@ -45,6 +45,11 @@ enum Command {
     Sweep(commands::design::SweepArgs),
     /// Run a catalogue of single faults and Monte Carlo trials; report what the supervisor catches.
     Robustness(commands::safety::RobustnessArgs),
+    /// Emulate a robot over UDP (protocol v1) for hardware-in-the-loop tests of `serve`.
+    Plant(commands::hardware::PlantArgs),
+    /// Run the controller on a robot over UDP (protocol v1): session.mcap and summary.json.
+    /// Exit codes: 0 done, 3 robot silent (watchdog), 4 robot ended early, 130 interrupted.
+    Serve(commands::hardware::ServeArgs),
 }
 
 fn main() {
@@ -73,6 +78,11 @@ fn main() {
         Command::Workspace(a) => commands::design::workspace(a),
         Command::Sweep(a) => commands::design::sweep(a),
         Command::Robustness(a) => commands::safety::robustness(a),
+        Command::Plant(a) => commands::hardware::plant(a),
+        Command::Serve(a) => match commands::hardware::serve(a) {
+            Ok(code) => std::process::exit(code),
+            Err(e) => Err(e),
+        },
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

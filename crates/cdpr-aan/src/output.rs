@@ -24,6 +24,46 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     Ok(())
 }
 
+/// A fresh, empty staging folder beside `target` (same file system, so the final rename is
+/// atomic): `.<name>.tmp-<pid>`, removed first if a crashed run left it.
+pub fn staging_dir(target: &Path) -> Result<std::path::PathBuf> {
+    let name = target
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "out".into());
+    let parent = target
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(parent)
+        .with_context(|| format!("cannot create folder {}", parent.display()))?;
+    let staging = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    if staging.exists() {
+        std::fs::remove_dir_all(&staging)
+            .with_context(|| format!("cannot remove {}", staging.display()))?;
+    }
+    std::fs::create_dir(&staging)
+        .with_context(|| format!("cannot create folder {}", staging.display()))?;
+    Ok(staging)
+}
+
+/// Moves a complete `staging` folder into place at `target`: an existing `target` is moved
+/// aside first and removed after, so a reader sees the old complete folder or the new one.
+pub fn publish_dir(staging: &Path, target: &Path) -> Result<()> {
+    let old = staging.with_extension("old");
+    let had_old = target.exists();
+    if had_old {
+        std::fs::rename(target, &old)
+            .with_context(|| format!("cannot move the previous {} aside", target.display()))?;
+    }
+    std::fs::rename(staging, target)
+        .with_context(|| format!("cannot move the results into {}", target.display()))?;
+    if had_old {
+        let _ = std::fs::remove_dir_all(&old);
+    }
+    Ok(())
+}
+
 /// Creates `dir` and its parents.
 pub fn ensure_dir(dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir)

@@ -314,3 +314,186 @@ fn six_cable_robustness_breaks_every_cable_and_verdicts_are_honest() {
     }
     assert_eq!(breaks, vec![1, 2, 3, 4, 5, 6]);
 }
+
+/// A running `cdpr-aan plant` on a free loopback port.
+struct Plant {
+    child: std::process::Child,
+    addr: String,
+}
+
+impl Plant {
+    fn start(scenario: &str, extra: &[&str]) -> Self {
+        use std::io::BufRead;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+            .args(["plant", scenario, "--listen", "127.0.0.1:0", "--wait", "30"])
+            .args(extra)
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        std::io::BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .unwrap();
+        let addr = line
+            .trim()
+            .strip_prefix("plant listening on ")
+            .unwrap_or_else(|| panic!("unexpected first line {line:?}"))
+            .to_string();
+        Self { child, addr }
+    }
+
+    fn finish(mut self) {
+        let _ = self.child.wait();
+    }
+}
+
+fn serve(addr: &str, out: &std::path::Path, extra: &[&str]) -> (Option<i32>, serde_json::Value) {
+    let o = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args([
+            "serve",
+            "sim1",
+            "--robot",
+            addr,
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .args(extra)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let summary = std::fs::read(out.join("summary.json"))
+        .unwrap_or_else(|_| panic!("no summary: {}", String::from_utf8_lossy(&o.stderr)));
+    (o.status.code(), serde_json::from_slice(&summary).unwrap())
+}
+
+fn rms(summary: &serde_json::Value, cycle: usize) -> f64 {
+    summary["cycles"][cycle]["rms_position_error_m"]
+        .as_f64()
+        .unwrap()
+}
+
+/// `simulate sim1` for `cycles`, summary only.
+fn simulated(cycles: &str) -> serde_json::Value {
+    let dir = scratch(&format!("sim-{cycles}"));
+    let out = dir.join("run");
+    let o = cdpr(&[
+        "simulate",
+        "sim1",
+        "--cycles",
+        cycles,
+        "--summary-only",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap()
+}
+
+/// The agreement of `serve` against `plant` with `simulate` (docs/hardware.md): bit for bit
+/// when every command reaches the robot within its period (the same ControlLoop and emulator,
+/// in the same order); each late command holds the previous one for a period, about 1.5e-6
+/// of the RMS error each as measured here. 1e-3 relative allows some 600 late commands of
+/// 9000; this machine showed 2 to 47.
+const AGREEMENT: f64 = 1e-3;
+
+/// plant + serve on loopback run sim1 for 3 cycles and agree with `simulate`; the session
+/// log is a valid MCAP file with every period on every topic.
+#[test]
+fn serve_against_the_plant_agrees_with_simulate_and_logs_mcap() {
+    let dir = scratch("serve-pose");
+    let plant = Plant::start("sim1", &["--cycles", "3"]);
+    let out = dir.join("session");
+    let (code, s) = serve(&plant.addr, &out, &["--cycles", "3"]);
+    plant.finish();
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(s["supervisor"]["final_state"], "running");
+    // a period that timed out and then saw its measurement arrive runs twice
+    let periods = s["periods"].as_u64().unwrap();
+    assert!((9000..9100).contains(&periods), "{periods}");
+    let reference = simulated("3");
+    for c in 0..3 {
+        let (a, b) = (rms(&reference, c), rms(&s, c));
+        assert!(
+            (a - b).abs() <= AGREEMENT * a,
+            "cycle {}: {a} vs {b}",
+            c + 1
+        );
+    }
+    for key in ["p50", "p99", "p999", "max"] {
+        assert!(s["timing"]["compute"][key].as_f64().unwrap() > 0.0, "{key}");
+    }
+    let bytes = std::fs::read(out.join("session.mcap")).unwrap();
+    let mut per_topic = std::collections::BTreeMap::<String, u64>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        assert_eq!(m.channel.message_encoding, "json");
+        serde_json::from_slice::<serde_json::Value>(&m.data).unwrap();
+        *per_topic.entry(m.channel.topic.clone()).or_default() += 1;
+    }
+    assert_eq!(per_topic.len(), 5, "{per_topic:?}");
+    assert!(per_topic.values().all(|&n| n == periods), "{per_topic:?}");
+}
+
+/// The same with a robot that measures only cable lengths: serve estimates the pose.
+#[test]
+fn serve_estimates_the_pose_from_cable_lengths() {
+    let dir = scratch("serve-lengths");
+    let plant = Plant::start("sim1", &["--cycles", "1", "--sends", "lengths"]);
+    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "1"]);
+    plant.finish();
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(s["sends"], "lengths");
+    let (a, b) = (rms(&simulated("1"), 0), rms(&s, 0));
+    assert!((a - b).abs() <= AGREEMENT * a, "{a} vs {b}");
+}
+
+/// A robot that goes silent at 1.5 s trips the watchdog 20 periods later; serve records it
+/// and exits with code 3.
+#[test]
+fn a_silent_robot_trips_the_watchdog_and_serve_exits_3() {
+    let dir = scratch("serve-silent");
+    let plant = Plant::start("sim1", &["--cycles", "3", "--drop-after", "1.5"]);
+    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "3"]);
+    plant.finish();
+    assert_eq!(code, Some(3), "{s}");
+    assert_eq!(s["supervisor"]["reason"], "watchdog");
+    assert_eq!(s["ending"], "watchdog");
+    let t = s["supervisor"]["tripped_at_s"].as_f64().unwrap();
+    assert!((1.5..=1.5 + 0.0215).contains(&t), "tripped at {t}");
+}
+
+/// 5% of the measurements lost on the way: ridden through, the loss counted.
+#[test]
+fn five_percent_loss_is_ridden_through_and_counted() {
+    let dir = scratch("serve-loss");
+    let plant = Plant::start("sim1", &["--cycles", "2", "--loss", "0.05", "--seed", "3"]);
+    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "2"]);
+    plant.finish();
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(s["supervisor"]["final_state"], "running");
+    let dropped = s["link"]["dropped"].as_u64().unwrap();
+    assert!((200..=400).contains(&dropped), "dropped {dropped} of 6000");
+    let (a, b) = (rms(&simulated("2"), 1), rms(&s, 1));
+    assert!((a - b).abs() <= 0.05 * a, "{a} vs {b}");
+}
+
+/// A cable that snaps in the emulator is detected by serve from the measured tensions.
+#[test]
+fn a_cable_break_in_the_emulator_is_detected_from_measured_tensions() {
+    let dir = scratch("serve-break");
+    let scenario = dir.join("break.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"sim1-break\"\n[controller]\nrho = 1e-4\n[subject]\nkind = \"resisting\"\nfraction = 0.1\n[faults]\ncable_break = 2\ncable_break_time = 1.5\n",
+    )
+    .unwrap();
+    let plant = Plant::start(scenario.to_str().unwrap(), &["--cycles", "1"]);
+    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "1"]);
+    plant.finish();
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(s["supervisor"]["reason"], "cable_lost");
+    assert_eq!(s["supervisor"]["failed_cables"], serde_json::json!([2]));
+    let t = s["supervisor"]["tripped_at_s"].as_f64().unwrap();
+    assert!((1.5..=1.503).contains(&t), "tripped at {t}");
+}

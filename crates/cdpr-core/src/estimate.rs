@@ -55,7 +55,9 @@ pub enum EstimateError {
     #[error("a measured cable length or rate is not a finite number (lengths must be > 0)")]
     NonFinite,
     /// No pose explains the lengths: the RMS residual is above the limit.
-    #[error("the cable lengths are inconsistent: no pose explains them (RMS residual {residual:.3e} m, limit {limit:.1e} m)")]
+    #[error(
+        "the cable lengths are inconsistent: no pose explains them (RMS residual {residual:.3e} m, limit {limit:.1e} m)"
+    )]
     Inconsistent {
         /// RMS residual at the best pose found (m).
         residual: Real,
@@ -106,7 +108,9 @@ impl<const N: usize> LengthEstimator<N> {
         rates: &Tensions<N>,
         dt: Real,
     ) -> Result<Measurement, EstimateError> {
-        if !lengths.iter().all(|l| l.is_finite() && *l > 0.0) || !rates.iter().all(|r| r.is_finite()) {
+        if !lengths.iter().all(|l| l.is_finite() && *l > 0.0)
+            || !rates.iter().all(|r| r.is_finite())
+        {
             return Err(EstimateError::NonFinite);
         }
         let (start, max_iterations) = match self.last {

@@ -88,9 +88,11 @@ impl PeriodicClock {
             (deadline / 1_000_000_000) as i64,
             (deadline % 1_000_000_000) as i64,
         );
-        while let Err(nix::errno::Errno::EINTR) =
-            clock_nanosleep(ClockId::CLOCK_MONOTONIC, ClockNanosleepFlags::TIMER_ABSTIME, &ts)
-        {}
+        while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
+            ClockId::CLOCK_MONOTONIC,
+            ClockNanosleepFlags::TIMER_ABSTIME,
+            &ts,
+        ) {}
         let now = monotonic_ns();
         self.next_ns += self.period_ns;
         // more than a whole period behind: skip the missed deadlines rather than burst

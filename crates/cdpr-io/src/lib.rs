@@ -36,7 +36,9 @@ pub enum IoError {
     #[error("sending to the robot failed: {0}")]
     Send(#[source] std::io::Error),
     /// No measurement arrived after hello.
-    #[error("no robot answered within {0} s (is `cdpr-aan plant` or the robot running, and the address right?)")]
+    #[error(
+        "no robot answered within {0} s (is `cdpr-aan plant` or the robot running, and the address right?)"
+    )]
     NoRobot(f64),
     /// No controller said hello.
     #[error("no controller said hello within {0} s")]

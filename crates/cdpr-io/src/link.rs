@@ -7,7 +7,22 @@ use crate::protocol::{
     COMMAND_SIZE, CommandPacket, HELLO, MEASUREMENT_SIZE, MeasurementPacket, SequenceFilter,
 };
 use std::net::{SocketAddr, UdpSocket};
-use std::time::Duration;
+use std::os::fd::AsFd;
+use std::time::{Duration, Instant};
+
+/// Waits until `socket` has a datagram or `timeout` passed, with `ppoll` (a high-resolution
+/// timeout: `SO_RCVTIMEO` is rounded up to scheduler ticks, 4 ms at HZ = 250, too coarse
+/// for a 1 ms period). Returns whether a datagram is waiting.
+fn wait_readable(socket: &UdpSocket, timeout: Duration) -> Result<bool, IoError> {
+    use nix::poll::{PollFd, PollFlags, ppoll};
+    let ts = nix::sys::time::TimeSpec::from_duration(timeout);
+    let mut fds = [PollFd::new(socket.as_fd(), PollFlags::POLLIN)];
+    match ppoll(&mut fds, Some(ts), None) {
+        Ok(n) => Ok(n > 0),
+        Err(nix::errno::Errno::EINTR) => Ok(false),
+        Err(e) => Err(IoError::Receive(std::io::Error::from(e))),
+    }
+}
 
 /// Counters of a link, for the session summary.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -66,7 +81,12 @@ impl UdpLink {
         .parse()
         .map_err(|_| IoError::Address(robot.to_string()))?;
         let socket = UdpSocket::bind(local).map_err(|e| IoError::Socket(robot, e))?;
-        socket.connect(robot).map_err(|e| IoError::Socket(robot, e))?;
+        socket
+            .connect(robot)
+            .map_err(|e| IoError::Socket(robot, e))?;
+        socket
+            .set_nonblocking(true)
+            .map_err(|e| IoError::Socket(robot, e))?;
         Ok(Self {
             socket,
             filter: SequenceFilter::default(),
@@ -138,31 +158,22 @@ impl UdpLink {
 
 impl RobotLink for UdpLink {
     fn receive(&mut self, timeout: Duration) -> Result<Option<MeasurementPacket>, IoError> {
-        let deadline = std::time::Instant::now() + timeout;
-        self.socket
-            .set_nonblocking(false)
-            .map_err(IoError::Receive)?;
+        let deadline = Instant::now() + timeout;
         loop {
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
-            if left.is_zero() {
-                return Ok(None);
-            }
-            self.socket
-                .set_read_timeout(Some(left.max(Duration::from_micros(10))))
-                .map_err(IoError::Receive)?;
-            match self.recv_once()? {
-                None => continue,
-                Some(n) => {
-                    if let Some(m) = self.take(n) {
-                        return Ok(Some(m));
-                    }
+            // take what is waiting first, then wait for more
+            while let Some(n) = self.recv_once()? {
+                if let Some(m) = self.take(n) {
+                    return Ok(Some(m));
                 }
+            }
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() || !wait_readable(&self.socket, left)? {
+                return Ok(None);
             }
         }
     }
 
     fn receive_latest(&mut self) -> Result<Option<MeasurementPacket>, IoError> {
-        self.socket.set_nonblocking(true).map_err(IoError::Receive)?;
         let mut newest = None;
         while let Some(n) = self.recv_once()? {
             if let Some(m) = self.take(n) {
@@ -211,6 +222,9 @@ impl UdpRobot {
     /// Listens on `addr`.
     pub fn bind(addr: SocketAddr) -> Result<Self, IoError> {
         let socket = UdpSocket::bind(addr).map_err(|e| IoError::Socket(addr, e))?;
+        socket
+            .set_nonblocking(true)
+            .map_err(|e| IoError::Socket(addr, e))?;
         Ok(Self {
             socket,
             controller: None,
@@ -227,11 +241,9 @@ impl UdpRobot {
 
     /// Blocks until a controller says hello (at most `timeout`); returns its address.
     pub fn wait_for_controller(&mut self, timeout: Duration) -> Result<SocketAddr, IoError> {
-        let start = std::time::Instant::now();
+        let start = Instant::now();
         while start.elapsed() < timeout {
-            self.socket
-                .set_read_timeout(Some(Duration::from_millis(100)))
-                .map_err(IoError::Receive)?;
+            wait_readable(&self.socket, Duration::from_millis(100))?;
             if let Ok((n, from)) = self.socket.recv_from(&mut self.buf) {
                 if crate::protocol::is_hello(&self.buf[..n]) {
                     self.controller = Some(from);
@@ -262,15 +274,8 @@ impl UdpRobot {
         sequence: u32,
         timeout: Duration,
     ) -> Result<Option<CommandPacket>, IoError> {
-        let deadline = std::time::Instant::now() + timeout;
+        let deadline = Instant::now() + timeout;
         loop {
-            let left = deadline.saturating_duration_since(std::time::Instant::now());
-            if left.is_zero() {
-                return Ok(None);
-            }
-            self.socket
-                .set_read_timeout(Some(left.max(Duration::from_micros(10))))
-                .map_err(IoError::Receive)?;
             match self.socket.recv_from(&mut self.buf) {
                 Ok((n, from)) => {
                     if Some(from) != self.controller {
@@ -278,6 +283,7 @@ impl UdpRobot {
                     }
                     match CommandPacket::decode(&self.buf[..n]) {
                         Ok(c) if c.sequence_echo == sequence => return Ok(Some(c)),
+                        // an answer to an older measurement: too late, skip it
                         Ok(_) => continue,
                         Err(_) => {
                             if !crate::protocol::is_hello(&self.buf[..n]) {
@@ -293,7 +299,13 @@ impl UdpRobot {
                             | std::io::ErrorKind::TimedOut
                             | std::io::ErrorKind::Interrupted
                             | std::io::ErrorKind::ConnectionRefused
-                    ) => {}
+                    ) =>
+                {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() || !wait_readable(&self.socket, left)? {
+                        return Ok(None);
+                    }
+                }
                 Err(e) => return Err(IoError::Receive(e)),
             }
         }

@@ -157,7 +157,10 @@ struct Timing {
 
 impl Timing {
     fn new() -> Result<Self, IoError> {
-        let h = || Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3).map_err(|e| IoError::Histogram(e.to_string()));
+        let h = || {
+            Histogram::<u64>::new_with_bounds(1, 60_000_000_000, 3)
+                .map_err(|e| IoError::Histogram(e.to_string()))
+        };
         Ok(Self {
             wake: h()?,
             compute: h()?,
@@ -244,7 +247,8 @@ pub fn run<const N: usize, L: RobotLink, R: Reference>(
     let t0_ns = first.robot_time_ns;
     let mut timing = Timing::new()?;
     let mut pending = Some(first);
-    let mut clock = (config.clock == ClockMode::Own).then(|| PeriodicClock::new(Duration::from_nanos(period_ns)));
+    let mut clock = (config.clock == ClockMode::Own)
+        .then(|| PeriodicClock::new(Duration::from_nanos(period_ns)));
     let mut out = PeriodOutput::<N>::default();
     let mut periods = 0u64;
     let mut command_sequence = 0u32;
@@ -252,6 +256,7 @@ pub fn run<const N: usize, L: RobotLink, R: Reference>(
     let mut last_arrival: Option<u64> = None;
     let mut time: Real = 0.0;
     let mut trajectory_time: Real = 0.0;
+    let mut was_running = false;
     let mut stopping: Option<Real> = None;
     let mut records_dropped = 0u64;
     let ending;
@@ -289,12 +294,19 @@ pub fn run<const N: usize, L: RobotLink, R: Reference>(
         if packet.is_none() {
             link.count_missing();
         }
-        let robot_time = |p: &MeasurementPacket| p.robot_time_ns.saturating_sub(t0_ns) as Real * 1e-9;
+        let robot_time =
+            |p: &MeasurementPacket| p.robot_time_ns.saturating_sub(t0_ns) as Real * 1e-9;
+        let previous_time = time;
         time = match (config.clock, &packet) {
-            (ClockMode::Robot, Some(p)) => robot_time(p),
+            (ClockMode::Robot, Some(p)) => robot_time(p).max(time),
             (ClockMode::Robot, None) => time + dt,
             (ClockMode::Own, _) => periods as Real * dt,
         };
+        // the trajectory follows the session clock while the previous period ran the
+        // controller: a period that timed out and then arrived late adds no time twice
+        if was_running {
+            trajectory_time += time - previous_time;
+        }
         // 2. pose: measured, or estimated from cable lengths
         let mut measurement = None;
         let mut measured_tensions = None;
@@ -412,9 +424,7 @@ pub fn run<const N: usize, L: RobotLink, R: Reference>(
             records_dropped += 1;
         }
         periods += 1;
-        if report.state.is_controlling() {
-            trajectory_time += dt;
-        }
+        was_running = report.state.is_controlling();
         // 6. the end
         if report.tripped == Some(FaultReason::Watchdog) {
             ending = Ending::Watchdog;

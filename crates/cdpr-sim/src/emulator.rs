@@ -83,10 +83,13 @@ impl<const N: usize> Emulator<N> {
 
     /// What winch encoders report: the true cable lengths (m) and length rates (m/s).
     pub fn lengths(&self) -> Result<(Tensions<N>, Tensions<N>), SimError> {
-        let kin = self.plant.kinematics(&self.state.pose).map_err(|e| SimError::Period {
-            t: 0.0,
-            source: PeriodError::Model(e),
-        })?;
+        let kin = self
+            .plant
+            .kinematics(&self.state.pose)
+            .map_err(|e| SimError::Period {
+                t: 0.0,
+                source: PeriodError::Model(e),
+            })?;
         Ok((kin.lengths, kin.jacobian * self.state.velocity))
     }
 
@@ -127,8 +130,15 @@ impl<const N: usize> Emulator<N> {
                 .compute(&kin, CableSet::EMPTY)
                 .unwrap_or(Real::NEG_INFINITY),
         };
-        let next = advance_from(&self.plant, &self.state, &kin, &inputs, self.dt, self.substeps)
-            .map_err(model)?;
+        let next = advance_from(
+            &self.plant,
+            &self.state,
+            &kin,
+            &inputs,
+            self.dt,
+            self.substeps,
+        )
+        .map_err(model)?;
         if !next
             .pose
             .iter()

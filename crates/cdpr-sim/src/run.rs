@@ -1,12 +1,12 @@
 //! Running a [`Scenario`]: checks before any work, the loop, per-cycle metrics, and an
 //! [`Observer`] that sees every sample (to write files or draw a progress bar).
 
+use crate::emulator::Emulator;
 use crate::faults::FaultInjector;
 use crate::metrics::{CycleAccumulator, CycleMetrics};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::scenario::Scenario;
-use crate::emulator::Emulator;
 use crate::simulation::{Simulation, SimulationParts};
 use crate::trajectory::Trajectory;
 use crate::{SimError, weights, with_cables};

@@ -154,8 +154,8 @@ impl<const N: usize> Simulation<N> {
         let before = *self.robot.state();
         // the loop's kinematics are the true pose's when the measurement is exact and the
         // model is the plant: one evaluation fewer per period
-        let exact = self.model_is_plant
-            && measurement.is_some_and(|m| m.measurement.pose == before.pose);
+        let exact =
+            self.model_is_plant && measurement.is_some_and(|m| m.measurement.pose == before.pose);
         let kin = report.kinematics.filter(|_| exact);
         let margin = report
             .closure_margin

@@ -1,6 +1,7 @@
 //! One module per group of commands.
 
 pub mod design;
+pub mod hardware;
 pub mod model;
 pub mod safety;
 pub mod sim;

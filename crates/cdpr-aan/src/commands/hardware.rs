@@ -1,0 +1,723 @@
+//! `plant` (the robot emulator) and `serve` (the controller on a real robot), speaking the
+//! UDP protocol v1 of `docs/protocol.md`. The software supervisor is not a certified safety
+//! function: a real robot needs a hardware emergency stop and brakes.
+
+use crate::output::{publish_dir, staging_dir, write_atomic};
+use anyhow::{Context, Result, bail};
+use cdpr_core::control_loop::ControlLoop;
+use cdpr_core::controller::DesiredState;
+use cdpr_core::estimate::{EstimatorConfig, LengthEstimator};
+use cdpr_core::math::{Real, Tensions, Wrench};
+use cdpr_io::clock::{enter_realtime, monotonic_ns};
+use cdpr_io::link::{UdpLink, UdpRobot};
+use cdpr_io::protocol::{
+    COMMAND_END, FLAG_LENGTHS, FLAG_POSE, FLAG_TENSIONS, MeasurementPacket, STATUS_END,
+};
+use cdpr_io::runtime::{
+    ClockMode, Ending, Operator, Outcome, PeriodRecord, Reference, RuntimeConfig, Sensing, run,
+};
+use cdpr_sim::metrics::{CycleAccumulator, CycleMetrics};
+use cdpr_sim::rng::Rng;
+use cdpr_sim::run::{control_loop, emulator, preflight, robot_file};
+use cdpr_sim::trajectory::Trajectory;
+use cdpr_sim::{Scenario, with_cables};
+use clap::{Args, ValueEnum};
+use serde_json::json;
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufWriter};
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
+
+/// What the emulated robot measures.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Sends {
+    /// Pose and twist (a camera or motion-capture system).
+    Pose,
+    /// Cable lengths and length rates (winch encoders); the controller estimates the pose.
+    Lengths,
+}
+
+/// Arguments of `plant`.
+#[derive(Args)]
+pub struct PlantArgs {
+    /// Scenario (built-in name or TOML file): robot, subject, faults and period to emulate.
+    scenario: String,
+    /// Address to listen on, e.g. 127.0.0.1:9000 (port 0 picks a free one; the line
+    /// `plant listening on ADDR` on stdout says which).
+    #[arg(long, value_name = "ADDR")]
+    listen: String,
+    /// What the robot measures.
+    #[arg(long, value_enum, default_value = "pose")]
+    sends: Sends,
+    /// Gait cycles to run (default: the scenario's).
+    #[arg(long, value_name = "N")]
+    cycles: Option<u32>,
+    /// Go silent at this time (s), like a crashed robot or a pulled network cable.
+    #[arg(long, value_name = "SECONDS")]
+    drop_after: Option<f64>,
+    /// Probability that a measurement datagram is lost on the way, in [0, 1).
+    #[arg(long, default_value_t = 0.0, value_name = "P")]
+    loss: f64,
+    /// Seed of the loss draws (and of the scenario's random faults).
+    #[arg(long, default_value_t = 1, value_name = "S")]
+    seed: u64,
+    /// Seconds to wait for a controller's hello.
+    #[arg(long, default_value_t = 60.0, value_name = "SECONDS")]
+    wait: f64,
+}
+
+/// Arguments of `serve`.
+#[derive(Args)]
+pub struct ServeArgs {
+    /// Scenario (built-in name or TOML file): controller, supervisor, trajectory, robot model.
+    scenario: String,
+    /// The robot's address, e.g. 127.0.0.1:9000.
+    #[arg(long, value_name = "ADDR")]
+    robot: String,
+    /// Output folder (session.mcap, summary.json); replaced only when the session ends.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Gait cycles to run (default: the scenario's).
+    #[arg(long, value_name = "N")]
+    cycles: Option<u32>,
+    /// Who sets the period: the robot's measurements (`robot`, default) or cdpr-aan's own
+    /// monotonic clock (`own`, for robots that only accept commands).
+    #[arg(long, value_enum, default_value = "robot")]
+    clock: Clock,
+    /// SCHED_FIFO priority of the control thread (1-99); 0 runs it as a normal thread.
+    #[arg(long, default_value_t = 80, value_name = "P")]
+    priority: u8,
+    /// Seconds to wait for the robot's first measurement.
+    #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
+    wait: f64,
+}
+
+/// Who sets the period.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Clock {
+    /// The robot's measurements.
+    Robot,
+    /// cdpr-aan's monotonic clock.
+    Own,
+}
+
+fn parse_addr(s: &str, what: &str) -> Result<SocketAddr> {
+    s.parse().with_context(|| {
+        format!("{what} `{s}` is not an address: expected IP:PORT, e.g. 127.0.0.1:9000")
+    })
+}
+
+fn load(scenario: &str, cycles: Option<u32>) -> Result<(Scenario, u32)> {
+    if cycles == Some(0) {
+        bail!("--cycles 0 is invalid: expected at least 1 gait cycle");
+    }
+    let s = Scenario::resolve(scenario)?;
+    preflight(&s).with_context(|| format!("scenario `{}`", s.name))?;
+    let cycles = cycles.unwrap_or(s.cycles);
+    Ok((s, cycles))
+}
+
+/// `cdpr-aan plant`: the robot emulator.
+pub fn plant(args: PlantArgs) -> Result<()> {
+    let (scenario, cycles) = load(&args.scenario, args.cycles)?;
+    let listen = parse_addr(&args.listen, "--listen")?;
+    if !(args.loss >= 0.0 && args.loss < 1.0) {
+        bail!(
+            "--loss {} is invalid: expected a probability in [0, 1)",
+            args.loss
+        );
+    }
+    if let Some(t) = args.drop_after {
+        if !(t.is_finite() && t >= 0.0) {
+            bail!("--drop-after {t} is invalid: expected a time >= 0 s");
+        }
+    }
+    let mut scenario = scenario;
+    scenario.faults.seed = args.seed;
+    let file = robot_file(&scenario)?;
+    let n = file.cables.len();
+    with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(file.build::<N>()?).map(|robot| plant_n::<N>(&scenario, &robot, cycles, &args, listen)))?
+}
+
+fn plant_n<const N: usize>(
+    scenario: &Scenario,
+    nominal: &cdpr_core::robot::CableRobot<N>,
+    cycles: u32,
+    args: &PlantArgs,
+    listen: SocketAddr,
+) -> Result<()> {
+    let (mut robot, trajectory) = emulator(scenario, nominal)?;
+    let dt = scenario.simulation.dt;
+    let total = (cycles as Real * trajectory.period() / dt).round() as u64;
+    let mut link = UdpRobot::bind(listen)?;
+    println!("plant listening on {}", link.local_addr()?);
+    let _ = std::io::Write::flush(&mut std::io::stdout());
+    let controller = link.wait_for_controller(Duration::from_secs_f64(args.wait))?;
+    eprintln!("plant: controller at {controller}; {total} periods of {dt} s");
+    // the emulator is a test tool: real-time if allowed, silently otherwise
+    let _ = enter_realtime(70);
+    let period_ns = (dt * 1e9).round() as u64;
+    let mut rng = Rng::new(args.seed ^ 0x5EED_1055);
+    let mut command = Tensions::<N>::repeat(nominal.tension_min);
+    let mut running = false;
+    let mut trajectory_time = 0.0;
+    let mut echo = 0u64;
+    let (mut late, mut lost) = (0u64, 0u64);
+    let start = monotonic_ns();
+    let mut ended_by_controller = false;
+    for k in 0..total {
+        let t = k as Real * dt;
+        if args.drop_after.is_some_and(|d| t >= d) {
+            eprintln!("plant: going silent at t = {t} s (--drop-after)");
+            return Ok(());
+        }
+        let mut m = MeasurementPacket {
+            sequence: k as u32,
+            robot_time_ns: k * period_ns,
+            echo_stamp_ns: echo,
+            cables: N as u8,
+            ..Default::default()
+        };
+        match args.sends {
+            Sends::Pose => {
+                if let Some(measured) = robot.measure(t) {
+                    m.flags |= FLAG_POSE;
+                    m.pose = measured.measurement.pose.into();
+                    m.twist = measured.measurement.velocity.into();
+                    m.robot_time_ns = (measured.valid_at * 1e9).round() as u64;
+                }
+            }
+            Sends::Lengths => {
+                let (l, rates) = robot.lengths()?;
+                m.flags |= FLAG_LENGTHS;
+                m.lengths[..N].copy_from_slice(l.as_slice());
+                m.length_rates[..N].copy_from_slice(rates.as_slice());
+            }
+        }
+        if let Some(applied) = robot.applied() {
+            m.flags |= FLAG_TENSIONS;
+            m.tensions[..N].copy_from_slice(applied.as_slice());
+        }
+        if args.loss > 0.0 && rng.uniform() < args.loss {
+            lost += 1;
+        } else {
+            link.send(&m)?;
+        }
+        // the command answering this measurement, until the period ends
+        let deadline = start + (k + 1) * period_ns;
+        let left = deadline.saturating_sub(monotonic_ns() + 50_000);
+        match link.receive_command(k as u32, Duration::from_nanos(left))? {
+            Some(c) => {
+                command = Tensions::<N>::from_fn(|i, _| c.tensions[i]);
+                running = c.mode == 1;
+                echo = c.controller_stamp_ns;
+                if c.flags & COMMAND_END != 0 {
+                    ended_by_controller = true;
+                }
+            }
+            None => late += 1,
+        }
+        let desired = trajectory.sample(trajectory_time);
+        robot.advance(t, &desired, &command, None, None)?;
+        if running {
+            trajectory_time += dt;
+        }
+        if ended_by_controller {
+            break;
+        }
+        sleep_until(deadline);
+    }
+    let end = MeasurementPacket {
+        sequence: total as u32,
+        flags: STATUS_END,
+        robot_time_ns: total * period_ns,
+        cables: N as u8,
+        ..Default::default()
+    };
+    link.send(&end)?;
+    eprintln!(
+        "plant: done; {lost} measurements dropped (--loss), {late} periods without a command in time, {} bad datagrams",
+        link.malformed
+    );
+    Ok(())
+}
+
+fn sleep_until(deadline_ns: u64) {
+    let now = monotonic_ns();
+    if deadline_ns > now {
+        std::thread::sleep(Duration::from_nanos(deadline_ns - now));
+    }
+}
+
+/// The trajectory as the control thread samples it.
+struct Desired(Trajectory);
+
+impl Reference for Desired {
+    fn desired(&self, t: Real) -> DesiredState {
+        self.0.sample(t)
+    }
+}
+
+/// `cdpr-aan serve`: the controller, on a robot reached over UDP. Exit codes: 0 the session
+/// ran its cycles (see summary.json for any trip), 3 the robot went silent (watchdog), 4 the
+/// robot ended the session early, 130 interrupted (Ctrl-C or `stop`), after a hold.
+pub fn serve(args: ServeArgs) -> Result<i32> {
+    let (mut scenario, cycles) = load(&args.scenario, args.cycles)?;
+    let robot_addr = parse_addr(&args.robot, "--robot")?;
+    if args.out.exists() && !args.out.is_dir() {
+        bail!("--out {} exists and is not a folder", args.out.display());
+    }
+    // the link's watchdog replaces the simulator's
+    scenario.supervisor.watchdog_periods = scenario.link.watchdog_periods;
+    let file = robot_file(&scenario)?;
+    let n = file.cables.len();
+    with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(file.build::<N>()?).map(|robot| serve_n::<N>(&scenario, &robot, cycles, &args, robot_addr)))?
+}
+
+fn serve_n<const N: usize>(
+    scenario: &Scenario,
+    nominal: &cdpr_core::robot::CableRobot<N>,
+    cycles: u32,
+    args: &ServeArgs,
+    robot_addr: SocketAddr,
+) -> Result<i32> {
+    let control: ControlLoop<N> = control_loop(scenario, nominal, None)?;
+    let trajectory = scenario.trajectory()?;
+    let period = trajectory.period();
+    let dt = scenario.simulation.dt;
+    let staging = staging_dir(&args.out)?;
+    let mut log = SessionLog::create(&staging.join("session.mcap"))?;
+    let link = UdpLink::connect(robot_addr)?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
+    }
+    let (mut records_tx, mut records_rx) = rtrb::RingBuffer::<PeriodRecord<N>>::new(1 << 14);
+    let (mut operator_tx, mut operator_rx) = rtrb::RingBuffer::<Operator>::new(64);
+    let config = RuntimeConfig {
+        dt,
+        duration: cycles as Real * period,
+        clock: match args.clock {
+            Clock::Robot => ClockMode::Robot,
+            Clock::Own => ClockMode::Own,
+        },
+        stop_hold_time: scenario.supervisor.hold_ramp_time,
+    };
+    let sensing = Sensing::Lengths(LengthEstimator::new(
+        scenario.faults.model(nominal),
+        EstimatorConfig::default(),
+    ));
+    let priority = args.priority;
+    let wait = Duration::from_secs_f64(args.wait);
+    let reference = Desired(trajectory);
+    let thread_stop = stop.clone();
+    let (hello_tx, hello_rx) = std::sync::mpsc::channel::<u32>();
+    let worker = std::thread::Builder::new()
+        .name("cdpr-control".into())
+        .spawn(move || {
+            // real time first: locking memory takes milliseconds, not to be spent mid-session
+            let status = (priority > 0).then(|| enter_realtime(priority));
+            let mut link = link;
+            let first = match link.wait_for_robot(wait) {
+                Ok(f) => f,
+                Err(e) => return (Err(e), status),
+            };
+            let _ = hello_tx.send(first.flags);
+            let outcome = run(
+                control,
+                link,
+                &reference,
+                sensing,
+                config,
+                first,
+                &mut records_tx,
+                &mut operator_rx,
+                &thread_stop,
+            );
+            (outcome, status)
+        })
+        .context("cannot start the control thread")?;
+    let sends = match hello_rx.recv() {
+        Ok(flags) if flags & FLAG_POSE != 0 => "pose",
+        Ok(flags) if flags & FLAG_LENGTHS != 0 => "lengths",
+        Ok(_) => "nothing",
+        Err(_) => {
+            let (outcome, _) = worker
+                .join()
+                .map_err(|_| anyhow::anyhow!("the control thread panicked"))?;
+            let _ = std::fs::remove_dir_all(&staging);
+            outcome?;
+            bail!("the control thread ended before the session started");
+        }
+    };
+    eprintln!("serve: robot at {robot_addr} sends {sends}; {cycles} cycles of {period} s");
+    // operator commands on stdin, one word a line
+    std::thread::spawn(move || {
+        let stdin = std::io::stdin();
+        for line in stdin.lock().lines() {
+            let Ok(line) = line else { break };
+            let op = match line.trim() {
+                "hold" => Operator::Hold,
+                "resume" => Operator::Resume,
+                "reset" => Operator::Reset,
+                "stop" => Operator::Stop,
+                "" => continue,
+                other => {
+                    eprintln!("serve: unknown command `{other}` (hold, resume, reset, stop)");
+                    continue;
+                }
+            };
+            if operator_tx.push(op).is_err() {
+                eprintln!(
+                    "serve: too many commands at once; `{}` ignored",
+                    line.trim()
+                );
+            }
+        }
+    });
+    let mut metrics = Metrics::new(dt, period);
+    loop {
+        let mut any = false;
+        while let Ok(r) = records_rx.pop() {
+            any = true;
+            log.write(&r)?;
+            if let Some(done) = metrics.add(&r) {
+                print_cycle(&done);
+            }
+        }
+        if worker.is_finished() && records_rx.is_empty() {
+            break;
+        }
+        if !any {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    let (outcome, status) = worker
+        .join()
+        .map_err(|_| anyhow::anyhow!("the control thread panicked"))?;
+    let outcome = outcome?;
+    if let Some(status) = &status {
+        for w in status.warnings() {
+            eprintln!("{w}");
+        }
+    }
+    let cycles_done = metrics.finish(&outcome.control);
+    log.finish()?;
+    let summary = summary_json(scenario, sends, &outcome, &cycles_done, status.as_ref());
+    write_atomic(
+        &staging.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    publish_dir(&staging, &args.out)?;
+    let state = outcome.control.state();
+    let (code, what) = match outcome.ending {
+        Ending::Completed => (0, "completed"),
+        Ending::Watchdog => (3, "the robot went silent: watchdog"),
+        Ending::RobotEnded => (4, "the robot ended the session early"),
+        Ending::Interrupted => (130, "interrupted after a hold"),
+    };
+    println!(
+        "serve: {what} at t = {:.3} s, supervisor {}; {} measurements, {} lost, {} late, {} out of order; files in {}",
+        outcome.last_time,
+        state.name(),
+        outcome.link.received,
+        outcome.link.lost,
+        outcome.link.late,
+        outcome.link.out_of_order,
+        args.out.display()
+    );
+    Ok(code)
+}
+
+fn print_cycle(c: &CycleMetrics) {
+    println!(
+        "cycle {:>3}  rms e {:.5} m  max e {:.5} m  effort {:.2} N s  |W| {:.3}",
+        c.cycle,
+        c.rms_position_error_m,
+        c.max_position_error_m,
+        c.effort_integral,
+        c.final_w_hat_norm
+    );
+}
+
+/// Per-cycle metrics of a session, the same as `simulate`'s.
+struct Metrics {
+    dt: Real,
+    period: Real,
+    acc: CycleAccumulator,
+    cycle: u32,
+    done: Vec<CycleMetrics>,
+    last_weight_norm: Real,
+}
+
+impl Metrics {
+    fn new(dt: Real, period: Real) -> Self {
+        Self {
+            dt,
+            period,
+            acc: CycleAccumulator::new(1),
+            cycle: 1,
+            done: Vec::new(),
+            last_weight_norm: 0.0,
+        }
+    }
+
+    fn cycle_of(&self, t: Real) -> u32 {
+        (t / self.period + 1e-9).floor() as u32 + 1
+    }
+
+    /// Adds a period; returns a cycle that just completed.
+    fn add<const N: usize>(&mut self, r: &PeriodRecord<N>) -> Option<CycleMetrics> {
+        let cycle = self.cycle_of(r.time);
+        let mut finished = None;
+        if cycle != self.cycle {
+            let acc = std::mem::replace(&mut self.acc, CycleAccumulator::new(cycle));
+            if !acc.is_empty() {
+                let m = acc.finish(self.last_weight_norm);
+                self.done.push(m.clone());
+                finished = Some(m);
+            }
+            self.cycle = cycle;
+        }
+        if r.controlled {
+            // |W| of the weights that made this period's f_hat
+            self.last_weight_norm = r.control.weight_norm;
+        }
+        if let Some(m) = &r.measurement {
+            let e = m.pose - r.desired.pose;
+            let (tau0, f_hat) = if r.controlled {
+                (r.control.tau0, r.control.f_hat)
+            } else {
+                (Wrench::zeros(), Wrench::zeros())
+            };
+            self.acc.add(
+                self.dt,
+                &e,
+                &tau0,
+                &f_hat,
+                &Wrench::zeros(),
+                r.tensions.as_slice(),
+                r.saturated,
+            );
+            if let Some(margin) = r.closure_margin {
+                self.acc.add_margin(margin);
+            }
+        }
+        finished
+    }
+
+    fn finish<const N: usize>(mut self, control: &ControlLoop<N>) -> Vec<CycleMetrics> {
+        let w = control.controller().weight_norm();
+        self.last_weight_norm = w;
+        if !self.acc.is_empty() {
+            let acc = std::mem::replace(&mut self.acc, CycleAccumulator::new(self.cycle + 1));
+            self.done.push(acc.finish(w));
+        }
+        self.done
+    }
+}
+
+fn summary_json<const N: usize>(
+    scenario: &Scenario,
+    sends: &str,
+    o: &Outcome<N>,
+    cycles: &[CycleMetrics],
+    status: Option<&cdpr_io::clock::RealtimeStatus>,
+) -> serde_json::Value {
+    let sup = o.control.supervisor();
+    let first = sup.and_then(|s| s.first_fault());
+    let p = |p: &cdpr_io::runtime::Percentiles| json!({"p50": p.p50, "p99": p.p99, "p999": p.p999, "max": p.max, "samples": p.count});
+    let t = &o.timing;
+    json!({
+        "scenario": scenario.name,
+        "description": scenario.description,
+        "cables": N,
+        "complete": o.ending == Ending::Completed,
+        "ending": format!("{:?}", o.ending).to_lowercase(),
+        "sends": sends,
+        "periods": o.periods,
+        "last_time_s": o.last_time,
+        "cycles": cycles,
+        "supervisor": {
+            "enabled": sup.is_some(),
+            "final_state": o.control.state().name(),
+            "tripped_at_s": first.map(|f| f.0),
+            "reason": first.map(|f| f.1.name()),
+            "failed_cables": sup.map(|s| s.failed_cables().numbers().collect::<Vec<_>>()).unwrap_or_default(),
+            "transitions": sup.map(|s| s.transitions().map(|t| json!({
+                "time_s": t.time, "from": t.from.name(), "to": t.to.name(), "reason": t.reason.name(),
+            })).collect::<Vec<_>>()).unwrap_or_default(),
+        },
+        "link": {
+            "received": o.link.received,
+            "sent": o.link.sent,
+            "dropped": o.link.lost,
+            "late": o.link.late,
+            "out_of_order": o.link.out_of_order,
+            "malformed": o.link.malformed,
+            "missing_periods": o.link.missing,
+        },
+        "timing": {
+            "unit": "microseconds",
+            "wake_latency": p(&t.wake_latency_us),
+            "compute": p(&t.compute_us),
+            "round_trip": p(&t.round_trip_us),
+            "deadline_misses": t.deadline_misses,
+        },
+        "realtime": {
+            "sched_fifo": status.map(|s| s.fifo.is_ok()),
+            "memory_locked": status.map(|s| s.memory_locked.is_ok()),
+        },
+        "records_dropped": o.records_dropped,
+    })
+}
+
+/// `session.mcap`: every period as JSON messages on five topics, for Foxglove, Lichtblick
+/// or the Python `mcap` package.
+struct SessionLog {
+    writer: mcap::Writer<BufWriter<std::fs::File>>,
+    channels: BTreeMap<&'static str, u16>,
+    sequence: u32,
+    path: PathBuf,
+}
+
+const TOPICS: [(&str, &str); 5] = [
+    (
+        "/measurement",
+        r#"{"type":"object","description":"measured (or estimated) pose and twist, m, m, rad and m/s, m/s, rad/s; measured tensions, N","properties":{"t":{"type":"number"},"sequence":{"type":["integer","null"]},"pose":{"type":["array","null"]},"twist":{"type":["array","null"]},"measured_tensions":{"type":["array","null"]}}}"#,
+    ),
+    (
+        "/desired",
+        r#"{"type":"object","description":"desired pose (m, m, rad), velocity and acceleration","properties":{"t":{"type":"number"},"trajectory_time":{"type":"number"},"pose":{"type":"array"},"velocity":{"type":"array"},"acceleration":{"type":"array"}}}"#,
+    ),
+    (
+        "/control",
+        r#"{"type":"object","description":"controller output: tau0 and f_hat (N, N, N m), errors, |W|","properties":{"t":{"type":"number"},"controlled":{"type":"boolean"},"tau0":{"type":"array"},"f_hat":{"type":"array"},"error":{"type":"array"},"error_rate":{"type":"array"},"weight_norm":{"type":"number"}}}"#,
+    ),
+    (
+        "/tensions",
+        r#"{"type":"object","description":"tensions sent to the motors, N","properties":{"t":{"type":"number"},"tensions":{"type":"array"},"saturated":{"type":"boolean"},"rate_limited":{"type":"boolean"}}}"#,
+    ),
+    (
+        "/supervisor",
+        r#"{"type":"object","description":"supervisor state, trip, failed cables, tension factor, timing (us)","properties":{"t":{"type":"number"},"state":{"type":"string"},"tripped":{"type":["string","null"]},"failed_cables":{"type":"array"},"closure_margin":{"type":["number","null"]},"wake_us":{"type":"number"},"compute_us":{"type":"number"},"round_trip_us":{"type":["number","null"]}}}"#,
+    ),
+];
+
+impl SessionLog {
+    fn create(path: &Path) -> Result<Self> {
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let mut writer = mcap::Writer::new(BufWriter::new(file))
+            .with_context(|| format!("cannot start {}", path.display()))?;
+        let mut channels = BTreeMap::new();
+        for (topic, schema) in TOPICS {
+            let id = writer
+                .add_schema(&topic[1..], "jsonschema", schema.as_bytes())
+                .context("mcap schema")?;
+            let channel = writer
+                .add_channel(id, topic, "json", &BTreeMap::new())
+                .context("mcap channel")?;
+            channels.insert(topic, channel);
+        }
+        Ok(Self {
+            writer,
+            channels,
+            sequence: 0,
+            path: path.to_path_buf(),
+        })
+    }
+
+    fn put(&mut self, topic: &'static str, t: Real, value: serde_json::Value) -> Result<()> {
+        let channel_id = self.channels[topic];
+        let ns = (t.max(0.0) * 1e9).round() as u64;
+        self.sequence = self.sequence.wrapping_add(1);
+        let data = serde_json::to_vec(&value)?;
+        self.writer
+            .write_to_known_channel(
+                &mcap::records::MessageHeader {
+                    channel_id,
+                    sequence: self.sequence,
+                    log_time: ns,
+                    publish_time: ns,
+                },
+                &data,
+            )
+            .with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
+    fn write<const N: usize>(&mut self, r: &PeriodRecord<N>) -> Result<()> {
+        let v3 = |v: &cdpr_core::math::Vector3| [v.x, v.y, v.z];
+        let t = r.time;
+        self.put(
+            "/measurement",
+            t,
+            json!({
+                "t": t,
+                "sequence": r.sequence,
+                "pose": r.measurement.map(|m| v3(&m.pose)),
+                "twist": r.measurement.map(|m| v3(&m.velocity)),
+                "measured_tensions": r.measured_tensions.map(|m| m.as_slice().to_vec()),
+            }),
+        )?;
+        self.put(
+            "/desired",
+            t,
+            json!({
+                "t": t,
+                "trajectory_time": r.trajectory_time,
+                "pose": v3(&r.desired.pose),
+                "velocity": v3(&r.desired.velocity),
+                "acceleration": v3(&r.desired.acceleration),
+            }),
+        )?;
+        self.put(
+            "/control",
+            t,
+            json!({
+                "t": t,
+                "controlled": r.controlled,
+                "tau0": v3(&r.control.tau0),
+                "f_hat": v3(&r.control.f_hat),
+                "error": v3(&r.control.error),
+                "error_rate": v3(&r.control.error_rate),
+                "weight_norm": r.control.weight_norm,
+            }),
+        )?;
+        self.put(
+            "/tensions",
+            t,
+            json!({
+                "t": t,
+                "tensions": r.tensions.as_slice(),
+                "saturated": r.saturated,
+                "rate_limited": r.rate_limited,
+            }),
+        )?;
+        self.put(
+            "/supervisor",
+            t,
+            json!({
+                "t": t,
+                "state": r.state.name(),
+                "tripped": r.tripped.map(|f| f.name()),
+                "failed_cables": r.failed_cables.numbers().collect::<Vec<_>>(),
+                "closure_margin": r.closure_margin,
+                "wake_us": r.wake_ns as f64 / 1e3,
+                "compute_us": r.compute_ns as f64 / 1e3,
+                "round_trip_us": r.round_trip_ns.map(|n| n as f64 / 1e3),
+            }),
+        )
+    }
+
+    fn finish(mut self) -> Result<()> {
+        self.writer
+            .finish()
+            .with_context(|| format!("cannot finish {}", self.path.display()))?;
+        Ok(())
+    }
+}
