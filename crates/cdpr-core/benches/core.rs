@@ -171,6 +171,34 @@ fn control_period(c: &mut Criterion) {
     bench(c, "control_period_n6", six());
 }
 
+/// Pose from cable lengths (winch encoders), warm-started from the previous period's pose
+/// 1 mm away, and the twist from the length rates.
+fn estimate(c: &mut Criterion) {
+    let robot = CableRobot::paper();
+    let poses: Vec<Pose> = (0..100)
+        .map(|k| Pose::new(0.2 + 1e-3 * (k % 10) as f64, 0.37, 0.3))
+        .collect();
+    let samples: Vec<(Tensions<4>, Tensions<4>)> = poses
+        .iter()
+        .map(|q| {
+            let kin = robot.kinematics(q).unwrap();
+            (kin.lengths, kin.jacobian * Twist::new(0.1, 0.0, 0.2))
+        })
+        .collect();
+    let mut estimator = LengthEstimator::new(robot, EstimatorConfig::default());
+    let mut k = 0usize;
+    c.bench_function("estimate_pose_from_lengths_n4", |b| {
+        b.iter(|| {
+            k = (k + 1) % 100;
+            let (l, r) = &samples[k];
+            estimator
+                .estimate(black_box(l), black_box(r), 1e-3)
+                .unwrap()
+                .pose
+        })
+    });
+}
+
 fn kinematics(c: &mut Criterion) {
     let robot = CableRobot::paper();
     let q = Pose::new(0.230969, 0.369652, 0.314404);
@@ -204,6 +232,7 @@ criterion_group!(
     tensions,
     redundant,
     control_period,
+    estimate,
     kinematics,
     primitives
 );

@@ -355,3 +355,113 @@ impl SequenceFilter {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use proptest::prelude::*;
+
+    fn measurement() -> MeasurementPacket {
+        MeasurementPacket {
+            sequence: 41,
+            flags: FLAG_POSE | FLAG_TENSIONS,
+            robot_time_ns: 1_234_567_890,
+            echo_stamp_ns: 987_654_321,
+            cables: 6,
+            pose: [0.23, 0.37, -0.31],
+            twist: [0.1, -0.2, 0.3],
+            lengths: [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 0.0, 0.0],
+            length_rates: [0.5; MAX_CABLES],
+            tensions: [50.0, 55.0, 5.0, 6.0, 7.0, 8.0, 0.0, 0.0],
+        }
+    }
+
+    /// Every field survives the wire bit for bit, and the layout is the documented one
+    /// (docs/protocol.md: robot time at byte 16, pose at 40, tensions at 216).
+    #[test]
+    fn round_trips_and_follows_the_documented_layout() {
+        let m = measurement();
+        let mut buf = [0u8; MEASUREMENT_SIZE];
+        m.encode(&mut buf);
+        assert_eq!(MeasurementPacket::decode(&buf), Ok(m));
+        assert_eq!(&buf[0..4], b"CDPR");
+        assert_eq!(
+            u64::from_le_bytes(buf[16..24].try_into().unwrap()),
+            m.robot_time_ns
+        );
+        assert_eq!(f64::from_le_bytes(buf[40..48].try_into().unwrap()), 0.23);
+        assert_eq!(f64::from_le_bytes(buf[216..224].try_into().unwrap()), 50.0);
+        let c = CommandPacket {
+            sequence_echo: 41,
+            command_sequence: 7,
+            controller_stamp_ns: 42,
+            mode: 3,
+            reason: 8,
+            cables: 4,
+            flags: COMMAND_END,
+            tensions: [10.0, 20.0, 30.0, 40.0, 0.0, 0.0, 0.0, 0.0],
+        };
+        let mut cbuf = [0u8; COMMAND_SIZE];
+        c.encode(&mut cbuf);
+        assert_eq!(CommandPacket::decode(&cbuf), Ok(c));
+        assert_eq!(cbuf[24], 3, "mode at byte 24");
+        assert_eq!(f64::from_le_bytes(cbuf[32..40].try_into().unwrap()), 10.0);
+        assert!(is_hello(&HELLO));
+    }
+
+    #[test]
+    fn wrong_datagrams_are_errors_not_packets() {
+        let mut buf = [0u8; MEASUREMENT_SIZE];
+        measurement().encode(&mut buf);
+        assert!(matches!(
+            MeasurementPacket::decode(&buf[..100]),
+            Err(DecodeError::Size { .. })
+        ));
+        let mut v = buf;
+        v[4] = 2;
+        assert_eq!(MeasurementPacket::decode(&v), Err(DecodeError::Version(2)));
+        let mut v = buf;
+        v[0] = b'X';
+        assert_eq!(MeasurementPacket::decode(&v), Err(DecodeError::Magic));
+        let mut v = buf;
+        v[32] = 9;
+        assert_eq!(MeasurementPacket::decode(&v), Err(DecodeError::Cables(9)));
+        assert_eq!(
+            CommandPacket::decode(&buf[..COMMAND_SIZE]),
+            Err(DecodeError::Kind(1))
+        );
+    }
+
+    /// Sequence numbers: new ones pass (gaps counted), repeats and older ones are dropped,
+    /// across the 2^32 wrap.
+    #[test]
+    fn sequence_filter_drops_stale_and_counts_gaps() {
+        let mut f = SequenceFilter::default();
+        assert!(f.accept(u32::MAX - 1));
+        assert!(f.accept(u32::MAX));
+        assert!(f.accept(1)); // wrapped, 0 lost
+        assert_eq!(f.gaps, 1);
+        assert!(!f.accept(1));
+        assert!(!f.accept(u32::MAX));
+        assert_eq!(f.out_of_order, 2);
+        assert!(f.accept(5));
+        assert_eq!(f.gaps, 4);
+    }
+
+    proptest! {
+        /// Any bytes: a packet or an error, never a panic.
+        #[test]
+        fn decoding_never_panics(bytes in prop::collection::vec(any::<u8>(), 0..400), keep_header in any::<bool>()) {
+            let mut bytes = bytes;
+            if keep_header && bytes.len() >= 8 {
+                bytes[..4].copy_from_slice(&MAGIC);
+                bytes[4] = 1;
+                bytes[5] = 0;
+            }
+            let _ = MeasurementPacket::decode(&bytes);
+            let _ = CommandPacket::decode(&bytes);
+            let _ = is_hello(&bytes);
+        }
+    }
+}

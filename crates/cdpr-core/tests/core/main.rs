@@ -7,5 +7,6 @@ mod alloc_counter;
 static ALLOC: alloc_counter::Counting = alloc_counter::Counting;
 
 mod controller;
+mod estimate;
 mod model;
 mod supervisor;
