@@ -497,3 +497,18 @@ fn a_cable_break_in_the_emulator_is_detected_from_measured_tensions() {
     let t = s["supervisor"]["tripped_at_s"].as_f64().unwrap();
     assert!((1.5..=1.503).contains(&t), "tripped at {t}");
 }
+
+/// `--clock own`: serve ticks on its own deadlines against the robot's clock; the two clocks
+/// are not aligned, so agreement is looser (the measurement used is up to a period old).
+#[test]
+fn serve_on_its_own_clock_tracks() {
+    let dir = scratch("serve-own");
+    let plant = Plant::start("sim1", &["--cycles", "1"]);
+    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "1", "--clock", "own"]);
+    plant.finish();
+    // the robot may end its cycle a period before serve's clock does
+    assert!(matches!(code, Some(0) | Some(4)), "{code:?}: {s}");
+    assert_eq!(s["supervisor"]["final_state"], "running");
+    let (a, b) = (rms(&simulated("1"), 0), rms(&s, 0));
+    assert!((a - b).abs() <= 0.02 * a, "{a} vs {b}");
+}
