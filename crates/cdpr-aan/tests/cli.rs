@@ -504,7 +504,11 @@ fn a_cable_break_in_the_emulator_is_detected_from_measured_tensions() {
 fn serve_on_its_own_clock_tracks() {
     let dir = scratch("serve-own");
     let plant = Plant::start("sim1", &["--cycles", "1"]);
-    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "1", "--clock", "own"]);
+    let (code, s) = serve(
+        &plant.addr,
+        &dir.join("session"),
+        &["--cycles", "1", "--clock", "own"],
+    );
     plant.finish();
     // the robot may end its cycle a period before serve's clock does
     assert!(matches!(code, Some(0) | Some(4)), "{code:?}: {s}");

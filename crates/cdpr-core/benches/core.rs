@@ -55,28 +55,7 @@ fn tensions(c: &mut Criterion) {
 
 /// The 6-cable robot of `examples/six-cable-robot.toml`.
 fn six() -> CableRobot<6> {
-    let p = CableRobot::paper();
-    let c = |ax, ay, bx, by| Cable {
-        anchor: Vector2::new(ax, ay),
-        attachment: Vector2::new(bx, by),
-    };
-    CableRobot {
-        cables: [
-            p.cables[0],
-            p.cables[1],
-            p.cables[2],
-            p.cables[3],
-            c(-0.90, 0.65, -0.12, 0.0),
-            c(0.80, 0.65, 0.12, 0.0),
-        ],
-        mass: p.mass,
-        inertia: p.inertia,
-        gravity: p.gravity,
-        viscous_friction: p.viscous_friction,
-        coulomb_friction: p.coulomb_friction,
-        tension_min: p.tension_min,
-        tension_max: p.tension_max,
-    }
+    CableRobot::six_cable_example()
 }
 
 /// Redundant robots: the bounded programme and the tension factor for N = 6 beside N = 4,

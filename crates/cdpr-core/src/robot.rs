@@ -65,6 +65,37 @@ impl CableRobot<4> {
     }
 }
 
+impl CableRobot<6> {
+    /// A redundant 6-cable robot (the one of `examples/six-cable-robot.toml`): the paper's
+    /// four crossed corner cables plus one cable from each side of the frame at mid height,
+    /// attached at the body's sides. It keeps wrench closure along the gait after losing
+    /// cable 1, 2, 5 or 6.
+    pub fn six_cable_example() -> Self {
+        let p = CableRobot::paper();
+        let cable = |ax, ay, bx, by| Cable {
+            anchor: Vector2::new(ax, ay),
+            attachment: Vector2::new(bx, by),
+        };
+        Self {
+            cables: [
+                p.cables[0],
+                p.cables[1],
+                p.cables[2],
+                p.cables[3],
+                cable(-0.90, 0.65, -0.12, 0.0),
+                cable(0.80, 0.65, 0.12, 0.0),
+            ],
+            mass: p.mass,
+            inertia: p.inertia,
+            gravity: p.gravity,
+            viscous_friction: p.viscous_friction,
+            coulomb_friction: p.coulomb_friction,
+            tension_min: p.tension_min,
+            tension_max: p.tension_max,
+        }
+    }
+}
+
 /// Cable lengths, directions and the Jacobian at one pose.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Kinematics<const N: usize> {

@@ -10,6 +10,18 @@ use std::net::{SocketAddr, UdpSocket};
 use std::os::fd::AsFd;
 use std::time::{Duration, Instant};
 
+/// Whether a socket error only means "nothing now" (no datagram yet, a signal, or the peer's
+/// port closed for the moment) rather than a broken socket.
+fn transient(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+            | std::io::ErrorKind::ConnectionRefused
+    )
+}
+
 /// Waits until `socket` has a datagram or `timeout` passed, with `ppoll` (a high-resolution
 /// timeout: `SO_RCVTIMEO` is rounded up to scheduler ticks, 4 ms at HZ = 250, too coarse
 /// for a 1 ms period). Returns whether a datagram is waiting.
@@ -140,17 +152,7 @@ impl UdpLink {
     fn recv_once(&mut self) -> Result<Option<usize>, IoError> {
         match self.socket.recv(&mut self.buf) {
             Ok(n) => Ok(Some(n)),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock
-                        | std::io::ErrorKind::TimedOut
-                        | std::io::ErrorKind::Interrupted
-                        | std::io::ErrorKind::ConnectionRefused
-                ) =>
-            {
-                Ok(None)
-            }
+            Err(e) if transient(&e) => Ok(None),
             Err(e) => Err(IoError::Receive(e)),
         }
     }
@@ -292,15 +294,7 @@ impl UdpRobot {
                         }
                     }
                 }
-                Err(e)
-                    if matches!(
-                        e.kind(),
-                        std::io::ErrorKind::WouldBlock
-                            | std::io::ErrorKind::TimedOut
-                            | std::io::ErrorKind::Interrupted
-                            | std::io::ErrorKind::ConnectionRefused
-                    ) =>
-                {
+                Err(e) if transient(&e) => {
                     let left = deadline.saturating_duration_since(Instant::now());
                     if left.is_zero() || !wait_readable(&self.socket, left)? {
                         return Ok(None);

@@ -18,30 +18,9 @@ fn at(pose: Pose) -> Measurement {
     }
 }
 
-/// A 6-cable robot: the paper's four corners plus one cable from each side at mid height.
+/// The 6-cable robot of `examples/six-cable-robot.toml`.
 pub fn six() -> CableRobot<6> {
-    let p = CableRobot::paper();
-    let c = |ax, ay, bx, by| Cable {
-        anchor: Vector2::new(ax, ay),
-        attachment: Vector2::new(bx, by),
-    };
-    CableRobot {
-        cables: [
-            p.cables[0],
-            p.cables[1],
-            p.cables[2],
-            p.cables[3],
-            c(-0.90, 0.65, -0.12, 0.0),
-            c(0.80, 0.65, 0.12, 0.0),
-        ],
-        mass: p.mass,
-        inertia: p.inertia,
-        gravity: p.gravity,
-        viscous_friction: p.viscous_friction,
-        coulomb_friction: p.coulomb_friction,
-        tension_min: p.tension_min,
-        tension_max: p.tension_max,
-    }
+    CableRobot::six_cable_example()
 }
 
 fn control<const N: usize>(robot: CableRobot<N>, controller: ControllerConfig) -> ControlLoop<N> {

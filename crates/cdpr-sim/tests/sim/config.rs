@@ -204,3 +204,16 @@ fn with_value_sets_dotted_keys() {
     );
     assert!(s.with_value("cycles", 2.5).is_err());
 }
+
+/// `examples/six-cable-robot.toml` describes exactly `CableRobot::six_cable_example()` (the
+/// robot the core's tests and benchmarks use), so the file and the code cannot drift.
+#[test]
+fn six_cable_example_file_matches_the_code() {
+    let path = format!(
+        "{}/../../examples/six-cable-robot.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let file = cdpr_sim::robot_file::RobotFile::load(std::path::Path::new(&path)).unwrap();
+    let robot = file.build::<6>().unwrap();
+    assert_eq!(robot, cdpr_core::robot::CableRobot::six_cable_example());
+}
