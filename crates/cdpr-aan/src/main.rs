@@ -64,6 +64,14 @@ fn main() {
             // the reader of our output went away (`| head`): not an error
             std::process::exit(0);
         }
+        if msg.contains("failed printing to stdout") {
+            // a full disk or /dev/full behind stdout
+            eprintln!(
+                "error: cannot write to standard output: {}",
+                msg.rsplit(": ").next().unwrap_or(msg)
+            );
+            std::process::exit(1);
+        }
         eprintln!("internal error, this is a bug in cdpr-aan (please report it): {info}");
         std::process::exit(101);
     }));

@@ -516,3 +516,112 @@ fn serve_on_its_own_clock_tracks() {
     let (a, b) = (rms(&simulated("1"), 0), rms(&s, 0));
     assert!((a - b).abs() <= 0.02 * a, "{a} vs {b}");
 }
+
+/// Inputs that used to abort on a multi-terabyte allocation, read a device forever, hang or
+/// silently do nothing: each is one sentence with exit 1, and no output folder appears.
+#[test]
+fn resource_bounds_and_impossible_requests_are_refused_before_any_file() {
+    let dir = scratch("bounds");
+    let write = |name: &str, text: &str| {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let out = dir.join("out");
+    let out = out.to_str().unwrap();
+    let files = [
+        (
+            write("dt.toml", "[simulation]\ndt = 1e-9\n"),
+            "control periods",
+        ),
+        (
+            write("period.toml", "[trajectory]\nperiod = 1e7\n"),
+            "control periods",
+        ),
+        (
+            write("neurons.toml", "[controller]\nneurons = 4294967296\n"),
+            "at most 1000 neurons",
+        ),
+        (
+            write("zero.toml", "robot = \"/dev/zero\"\n"),
+            "not a regular file",
+        ),
+        (
+            write("break.toml", "[faults]\ncable_break = 5\n"),
+            "the robot has 4 cables",
+        ),
+    ];
+    for (file, expect) in &files {
+        let o = cdpr(&["simulate", file, "--summary-only", "--out", out]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{file}: {err}");
+        assert!(
+            err.contains(expect) && err.lines().count() == 1,
+            "{file}: {err}"
+        );
+    }
+    let cases: [(&[&str], &str); 6] = [
+        (
+            &["robustness", "sim1", "--trials", "1000000000000"],
+            "--trials",
+        ),
+        (
+            &["robustness", "sim1", "--fault-time", "100", "--cycles", "1"],
+            "never happen",
+        ),
+        (&["robustness", "sim1", "--cycles", "0"], "--cycles 0"),
+        (
+            &[
+                "simulate",
+                "sim1",
+                "--seeds",
+                "1:100000000",
+                "--summary-only",
+            ],
+            "--seeds",
+        ),
+        (
+            &["sweep", "sim2", "--param", "subject.ability=0:1:10000000"],
+            "points",
+        ),
+        (
+            &[
+                "simulate",
+                "sim1",
+                "sim2",
+                "--jobs",
+                "100000",
+                "--summary-only",
+            ],
+            "--jobs",
+        ),
+    ];
+    for (args, expect) in cases {
+        let mut args = args.to_vec();
+        args.extend(["--out", out]);
+        let o = cdpr(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+    assert!(!dir.join("out").exists(), "a refused command wrote files");
+    // a CSV gait with a UTF-8 byte-order mark (a spreadsheet export) is accepted
+    let mut csv = String::from("\u{feff}t,x,y,phi\n");
+    for i in 0..=8 {
+        let a = i as f64 / 8.0 * std::f64::consts::TAU;
+        csv.push_str(&format!(
+            "{},{},{},{}\n",
+            i as f64 * 0.375,
+            0.05 * a.sin(),
+            0.37 + 0.02 * (1.0 - a.cos()),
+            0.1 * a.sin()
+        ));
+    }
+    write("walk.csv", &csv);
+    let scenario = write(
+        "csv.toml",
+        "cycles = 1\n[trajectory]\nkind = \"csv\"\npath = \"walk.csv\"\n",
+    );
+    let o = cdpr(&["simulate", &scenario, "--summary-only", "--out", out]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -38,6 +38,48 @@ pub use scenario::Scenario;
 
 use thiserror::Error;
 
+/// Largest input file (scenario, robot, trajectory CSV, weights) read, in bytes: far above
+/// any real one, and a bound on what a wrong path (`/dev/zero`, a disk image) can cost.
+pub const MAX_INPUT_BYTES: u64 = 256 * 1024 * 1024;
+
+/// Reads an input file as text: it must be a regular file of at most [`MAX_INPUT_BYTES`]; a
+/// UTF-8 byte-order mark is dropped. `what` names it in errors ("robot file").
+pub fn read_input(path: &std::path::Path, what: &str) -> Result<String, SimError> {
+    use std::io::Read;
+    let shown = path.display().to_string();
+    let fail = |message: String| SimError::File {
+        path: shown.clone(),
+        message,
+    };
+    let meta = std::fs::metadata(path).map_err(|e| fail(format!("cannot read the {what}: {e}")))?;
+    if !meta.is_file() {
+        return Err(fail(format!("the {what} is not a regular file")));
+    }
+    if meta.len() > MAX_INPUT_BYTES {
+        return Err(fail(format!(
+            "the {what} has {} bytes, more than the {} MB limit",
+            meta.len(),
+            MAX_INPUT_BYTES / (1024 * 1024)
+        )));
+    }
+    let file =
+        std::fs::File::open(path).map_err(|e| fail(format!("cannot read the {what}: {e}")))?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| fail(format!("cannot read the {what}: {e}")))?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        fail(format!(
+            "the {what} is not UTF-8 text (byte {})",
+            e.utf8_error().valid_up_to()
+        ))
+    })?;
+    Ok(text
+        .strip_prefix('\u{feff}')
+        .map(str::to_string)
+        .unwrap_or(text))
+}
+
 /// Everything that can go wrong in a simulation, with a message naming the culprit.
 #[derive(Debug, Error)]
 pub enum SimError {

@@ -84,10 +84,7 @@ impl RobotFile {
 
     /// Reads and parses a robot file.
     pub fn load(path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::File {
-            path: path.display().to_string(),
-            message: format!("cannot read the robot file: {e}"),
-        })?;
+        let text = crate::read_input(path, "robot file")?;
         Self::from_toml(&text, &path.display().to_string())
     }
 

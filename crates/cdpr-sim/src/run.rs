@@ -373,7 +373,18 @@ fn run_with<const N: usize>(
     let mut sim = build(scenario, nominal, options.initial_weights.as_deref())?;
     let s = &scenario.simulation;
     let period = sim.trajectory_period();
-    let total = (cycles as Real * period / s.dt).round() as u64;
+    let steps = cycles as Real * period / s.dt;
+    if !(steps <= crate::scenario::MAX_SAMPLES_PER_RUN) {
+        return Err(SimError::Config {
+            field: "cycles".into(),
+            message: format!(
+                "{cycles} cycles of {period} s at dt = {:e} s are {steps:.3e} control periods, more than the {:e} allowed",
+                s.dt,
+                crate::scenario::MAX_SAMPLES_PER_RUN
+            ),
+        });
+    }
+    let total = steps.round() as u64;
     let subject = scenario.subject.subject();
     let info = RunInfo {
         name: scenario.name.clone(),

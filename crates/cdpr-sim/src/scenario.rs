@@ -12,6 +12,16 @@ use cdpr_core::tension::TensionMethod;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// Most control periods in one gait cycle (`period / dt`): 200 s at 1 kHz. Memory of a run
+/// grows with the samples of a cycle (figures keep the last two cycles).
+pub const MAX_SAMPLES_PER_CYCLE: f64 = 200_000.0;
+
+/// Most control periods in one run (`cycles * period / dt`): about 5 minutes of computing.
+pub const MAX_SAMPLES_PER_RUN: f64 = 200_000_000.0;
+
+/// Most neurons of the network (each has 10 inputs and 3 weights).
+pub const MAX_NEURONS: usize = 1000;
+
 /// The built-in scenarios, `(name, TOML)`: the paper's three simulations (spec section 7).
 pub const BUILTIN: [(&str, &str); 3] = [
     ("sim1", include_str!("../scenarios/sim1.toml")),
@@ -401,10 +411,7 @@ impl Scenario {
         if !path.exists() {
             return Err(SimError::UnknownScenario(name_or_path.to_string()));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::File {
-            path: name_or_path.into(),
-            message: e.to_string(),
-        })?;
+        let text = crate::read_input(path, "scenario file")?;
         let base = path
             .parent()
             .map(Path::to_path_buf)
@@ -478,6 +485,13 @@ impl Scenario {
             ));
         }
         let c = &self.controller;
+        let neurons = c.centres.as_ref().map_or(c.neurons, Vec::len);
+        if neurons > MAX_NEURONS {
+            return Err(field_error(
+                "controller.neurons",
+                format!("{neurons} is invalid: at most {MAX_NEURONS} neurons"),
+            ));
+        }
         if c.centres.is_none() && c.neurons == 0 {
             return Err(field_error(
                 "controller.neurons",
@@ -548,6 +562,16 @@ impl Scenario {
             }
         };
         let period = traj.period();
+        let per_cycle = period / self.simulation.dt;
+        if !(per_cycle <= MAX_SAMPLES_PER_CYCLE) {
+            return Err(field_error(
+                "simulation.dt",
+                format!(
+                    "{:e} s gives {per_cycle:.3e} control periods in a {period} s cycle, more than the {MAX_SAMPLES_PER_CYCLE:e} allowed: use a longer dt or a shorter trajectory.period",
+                    self.simulation.dt
+                ),
+            ));
+        }
         if self.simulation.dt * 8.0 > period {
             return Err(field_error(
                 "simulation.dt",

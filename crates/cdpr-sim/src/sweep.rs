@@ -151,7 +151,10 @@ pub fn sweep(
         .collect())
 }
 
-/// Number of runs a sweep makes.
+/// Number of runs a sweep makes (saturating: a product that overflows is `usize::MAX`).
 pub fn size(params: &[ParamRange], compare_law: bool) -> usize {
-    params.iter().map(|p| p.count).product::<usize>() * if compare_law { 2 } else { 1 }
+    params
+        .iter()
+        .fold(1usize, |n, p| n.saturating_mul(p.count))
+        .saturating_mul(if compare_law { 2 } else { 1 })
 }

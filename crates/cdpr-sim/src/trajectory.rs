@@ -285,18 +285,15 @@ impl SplineTrajectory {
     /// Reads one cycle from a CSV file with a header naming the columns `t,x,y,phi` (s, m, m,
     /// rad; any order, other columns ignored). First and last rows are the same point of the cycle.
     pub fn from_csv(path: &Path) -> Result<Self, SimError> {
-        let text = std::fs::read_to_string(path).map_err(|e| {
-            SimError::Trajectory(format!(
-                "cannot read trajectory file {}: {e}",
-                path.display()
-            ))
-        })?;
+        let text = crate::read_input(path, "trajectory file")?;
         Self::parse_csv(&text, &path.display().to_string())
     }
 
     /// Parses CSV text (see [`SplineTrajectory::from_csv`]); `source` names it in errors.
     pub fn parse_csv(text: &str, source: &str) -> Result<Self, SimError> {
         let bad = |msg: String| SimError::Trajectory(format!("{source}: {msg}"));
+        // a byte-order mark (spreadsheet exports) is not part of the first column's name
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text
             .lines()
             .enumerate()

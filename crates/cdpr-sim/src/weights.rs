@@ -17,9 +17,17 @@ pub fn to_csv(weights: &[Wrench]) -> String {
 pub fn parse(text: &str, source: &str, neurons: usize) -> Result<Vec<Wrench>, SimError> {
     let bad = |m: String| SimError::Weights(format!("weights file {source}: {m}"));
     let mut rows = Vec::new();
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (i, line) in text.lines().enumerate() {
         let line = line.trim();
-        if line.is_empty() || (i == 0 && line.starts_with(|c: char| c.is_alphabetic())) {
+        // a header is a first line whose first field is not a number (`NaN` is a number,
+        // and then a bad weight)
+        let header = i == 0
+            && line
+                .split(',')
+                .next()
+                .is_some_and(|f| f.trim().parse::<f64>().is_err());
+        if line.is_empty() || header {
             continue;
         }
         let vals: Result<Vec<f64>, _> = line.split(',').map(|f| f.trim().parse::<f64>()).collect();
@@ -47,8 +55,6 @@ pub fn parse(text: &str, source: &str, neurons: usize) -> Result<Vec<Wrench>, Si
 
 /// Reads a weights CSV.
 pub fn load(path: &Path, neurons: usize) -> Result<Vec<Wrench>, SimError> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        SimError::Weights(format!("cannot read weights file {}: {e}", path.display()))
-    })?;
+    let text = crate::read_input(path, "weights file")?;
     parse(&text, &path.display().to_string(), neurons)
 }

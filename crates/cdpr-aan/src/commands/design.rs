@@ -72,7 +72,13 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
             let (Some(a), Some(b)) = (a, b) else {
                 bail!("--phi-range `{r}` must be A,B in rad, e.g. -0.6,0.6")
             };
-            if !(a.is_finite() && b.is_finite() && b >= a) || args.phi_samples < 2 {
+            if !(2..=1000).contains(&args.phi_samples) {
+                bail!(
+                    "--phi-samples {} is invalid: expected 2 to 1000 orientations",
+                    args.phi_samples
+                );
+            }
+            if !(a.is_finite() && b.is_finite() && b >= a) {
                 bail!("--phi-range `{r}`: need finite A <= B and --phi-samples >= 2");
             }
             (0..args.phi_samples)
@@ -282,6 +288,18 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         cycles: args.cycles,
         initial_weights: w0,
     };
+    let runs = size(&params, args.compare_law);
+    if runs > super::MAX_RUNS {
+        bail!(
+            "the sweep has {} points, more than the {} allowed: use fewer values per --param",
+            if runs == usize::MAX {
+                "too many".to_string()
+            } else {
+                runs.to_string()
+            },
+            super::MAX_RUNS
+        );
+    }
     // validate the whole grid before running anything
     cdpr_sim::sweep::grid(&base, &params, args.compare_law)?;
     ensure_dir(&out)?;

@@ -8,6 +8,25 @@ pub mod sim;
 
 use anyhow::{Result, bail};
 
+/// Most runs one command may start (seeds, trials, sweep points).
+pub const MAX_RUNS: usize = 100_000;
+
+/// Worker threads for `--jobs`: default every core; at most 4 per core.
+pub fn jobs(asked: Option<usize>) -> Result<usize> {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    match asked {
+        None => Ok(cores),
+        Some(0) => bail!("--jobs 0 is invalid: expected at least 1 thread"),
+        Some(n) if n > 4 * cores => {
+            bail!(
+                "--jobs {n} is invalid: at most {} threads (4 per core, {cores} cores)",
+                4 * cores
+            )
+        }
+        Some(n) => Ok(n),
+    }
+}
+
 /// Parses `A,B,C` into three finite numbers; `what` names the option in errors.
 pub fn parse_triple(s: &str, what: &str) -> Result<[f64; 3]> {
     let parts: Vec<&str> = s.split(',').map(str::trim).collect();

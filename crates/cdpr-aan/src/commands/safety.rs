@@ -44,8 +44,25 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
             args.fault_time
         );
     }
+    if args.trials > super::MAX_RUNS {
+        bail!(
+            "--trials {} is invalid: at most {} Monte Carlo trials",
+            args.trials,
+            super::MAX_RUNS
+        );
+    }
+    if args.cycles == Some(0) {
+        bail!("--cycles 0 is invalid: expected at least 1 gait cycle");
+    }
     let base = Scenario::resolve(&args.scenario)?;
     cdpr_sim::run::preflight(&base)?;
+    let run_time = args.cycles.unwrap_or(base.cycles) as f64 * base.trajectory()?.period();
+    if args.fault_time >= run_time {
+        bail!(
+            "--fault-time {} s is invalid: the runs last {run_time} s, so the faults would never happen",
+            args.fault_time
+        );
+    }
     let file = robot_file(&base)?;
     let limits = (file.tension_min, file.tension_max);
     let out = args

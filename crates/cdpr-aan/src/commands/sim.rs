@@ -143,6 +143,13 @@ fn parse_seeds(s: &str) -> Result<std::ops::RangeInclusive<u64>> {
     if b < a {
         bail!("--seeds `{s}`: the end is before the start");
     }
+    if b - a >= super::MAX_RUNS as u64 {
+        bail!(
+            "--seeds `{s}` asks for {} runs, more than the {} a batch may have",
+            (b - a).saturating_add(1),
+            super::MAX_RUNS
+        );
+    }
     Ok(a..=b)
 }
 
@@ -192,7 +199,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     }
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("results"));
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.jobs.unwrap_or(0))
+        .num_threads(super::jobs(args.jobs)?)
         .build()?;
     let bar = progress(runs.len() as u64, "batch");
     let results: Vec<Result<RunSummary>> = pool.install(|| {

@@ -217,3 +217,13 @@ fn six_cable_example_file_matches_the_code() {
     let robot = file.build::<6>().unwrap();
     assert_eq!(robot, cdpr_core::robot::CableRobot::six_cable_example());
 }
+
+/// A weights file whose first line is `NaN,1,2` is a bad weight, not a header to skip; a
+/// byte-order mark before a real header is accepted.
+#[test]
+fn weights_nan_first_row_is_refused_and_bom_accepted() {
+    let e = cdpr_sim::weights::parse("NaN,1,2\n1,2,3\n", "w.csv", 2).unwrap_err();
+    assert!(e.to_string().contains("w.csv"), "{e}");
+    let ok = cdpr_sim::weights::parse("\u{feff}w_x,w_y,w_phi\n1,2,3\n4,5,6\n", "w.csv", 2).unwrap();
+    assert_eq!(ok.len(), 2);
+}
