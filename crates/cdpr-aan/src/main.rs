@@ -76,6 +76,10 @@ fn main() {
         std::process::exit(101);
     }));
     let cli = Cli::parse();
+    // Ctrl-C and SIGTERM: long work stops at the next sample and removes what it staged
+    let _ = ctrlc::set_handler(|| {
+        output::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+    });
     let result = match cli.command {
         Command::Robot(a) => commands::model::robot(a),
         Command::Kinematics(a) => commands::model::kinematics(a),

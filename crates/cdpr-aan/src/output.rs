@@ -47,6 +47,120 @@ pub fn staging_dir(target: &Path) -> Result<std::path::PathBuf> {
     Ok(staging)
 }
 
+/// Set by Ctrl-C (SIGINT) and SIGTERM: long work stops at the next sample and removes what
+/// it staged; `serve` holds the body first.
+pub static INTERRUPTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether Ctrl-C was pressed.
+pub fn interrupted() -> bool {
+    INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Exclusive right to write one results folder, held for a run: a lock file
+/// `.<name>.lock` beside the folder with the writer's process id. A second writer is refused
+/// with a sentence; a lock left by a process that no longer runs (killed) is taken over.
+/// Dropping it removes the lock and any staging folder not published.
+#[derive(Debug)]
+pub struct OutputFolder {
+    target: PathBuf,
+    lock: PathBuf,
+    staging: Option<PathBuf>,
+}
+
+impl OutputFolder {
+    /// Locks `target` and makes a fresh staging folder to write into.
+    pub fn begin(target: &Path) -> Result<Self> {
+        let name = target
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
+        let parent = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create folder {}", parent.display()))?;
+        if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink()) {
+            anyhow::bail!(
+                "{} is a symbolic link: give the real folder (results are never written through a link)",
+                target.display()
+            );
+        }
+        let lock = parent.join(format!(".{name}.lock"));
+        for attempt in 0..2 {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .create_new(true)
+                .open(&lock)
+            {
+                Ok(mut f) => {
+                    let _ = writeln!(f, "{}", std::process::id());
+                    break;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && attempt == 0 => {
+                    let owner = std::fs::read_to_string(&lock)
+                        .ok()
+                        .and_then(|t| t.trim().parse::<i32>().ok());
+                    let alive = owner.is_some_and(|pid| {
+                        nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None).is_ok()
+                    });
+                    if alive {
+                        anyhow::bail!(
+                            "another cdpr-aan (process {}) is writing {}: wait for it, or give another --out",
+                            owner.unwrap_or_default(),
+                            target.display()
+                        );
+                    }
+                    // the writer is gone (killed): its lock is stale
+                    let _ = std::fs::remove_file(&lock);
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| format!("cannot lock {}", target.display()));
+                }
+            }
+        }
+        // staging folders of killed runs, now that nobody else writes here
+        if let Ok(entries) = std::fs::read_dir(parent) {
+            let prefix = format!(".{name}.tmp-");
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(&prefix) {
+                    let _ = std::fs::remove_dir_all(e.path());
+                }
+            }
+        }
+        let mut folder = Self {
+            target: target.to_path_buf(),
+            lock,
+            staging: None,
+        };
+        folder.staging = Some(staging_dir(target)?);
+        Ok(folder)
+    }
+
+    /// The staging folder to write every file into.
+    pub fn path(&self) -> &Path {
+        self.staging.as_deref().unwrap_or(&self.target)
+    }
+
+    /// Moves the complete staging folder into place (the old folder, if any, is replaced
+    /// in one rename after being moved aside).
+    pub fn publish(mut self) -> Result<()> {
+        if let Some(staging) = self.staging.take() {
+            publish_dir(&staging, &self.target)?;
+        }
+        Ok(())
+    }
+}
+
+impl Drop for OutputFolder {
+    fn drop(&mut self) {
+        if let Some(staging) = self.staging.take() {
+            let _ = std::fs::remove_dir_all(staging);
+        }
+        let _ = std::fs::remove_file(&self.lock);
+    }
+}
+
 /// Moves a complete `staging` folder into place at `target`: an existing `target` is moved
 /// aside first and removed after, so a reader sees the old complete folder or the new one.
 pub fn publish_dir(staging: &Path, target: &Path) -> Result<()> {
@@ -201,6 +315,9 @@ impl Observer for Recorder {
     }
 
     fn sample(&mut self, s: &SampleView<'_>) -> Result<(), SimError> {
+        if interrupted() {
+            return Err(SimError::Output("interrupted (Ctrl-C)".into()));
+        }
         let c = s.control;
         let (p, d) = (s.state.pose, s.desired.pose);
         if let Some(w) = self.csv.as_mut() {

@@ -625,3 +625,127 @@ fn resource_bounds_and_impossible_requests_are_refused_before_any_file() {
     let o = cdpr(&["simulate", &scenario, "--summary-only", "--out", out]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// A results folder is whole: its summary parses and its time series ends on a complete row.
+fn assert_whole(dir: &std::path::Path) {
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["complete"], true);
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert!(csv.ends_with('\n'), "torn time series");
+    let mut lines = csv.lines();
+    let width = lines.next().unwrap().split(',').count();
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(
+        rows.len(),
+        3000 * summary["cycles"].as_array().unwrap().len()
+    );
+    assert_eq!(rows.last().unwrap().split(',').count(), width);
+    for f in ["weights.csv", "errors.png", "path.png"] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+}
+
+/// `simulate` killed (SIGKILL) at points through its run leaves the previous complete folder,
+/// or the new complete one; the next run takes over the dead writer's lock.
+#[test]
+fn a_killed_simulate_leaves_a_whole_folder() {
+    let dir = scratch("kill");
+    let out = dir.join("run");
+    let args = [
+        "simulate",
+        "sim1",
+        "--cycles",
+        "2",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    assert!(cdpr(&args).status.success());
+    assert_whole(&out);
+    for ms in [5u64, 40, 90, 150, 220, 300, 400] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+        let _ = child.kill();
+        let _ = child.wait();
+        assert_whole(&out);
+    }
+    // the killed writers' lock and staging folders do not block the next run
+    assert!(cdpr(&args).status.success());
+    assert_whole(&out);
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n != "run")
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+/// Two runs into one folder at once: one is refused with a sentence, the other completes.
+#[test]
+fn concurrent_writers_to_one_folder_one_refuses() {
+    let dir = scratch("concurrent");
+    let out = dir.join("run");
+    let spawn = || {
+        Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+            .args([
+                "simulate",
+                "sim1",
+                "--cycles",
+                "2",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap()
+    };
+    let (a, b) = (spawn(), spawn());
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let ok = [a.status.success(), b.status.success()];
+    if ok == [true, true] {
+        // the first finished before the second began: both folders were whole in turn
+        assert_whole(&out);
+        return;
+    }
+    assert_eq!(
+        ok.iter().filter(|&&o| o).count(),
+        1,
+        "exactly one completes"
+    );
+    let loser = if ok[0] { &b } else { &a };
+    let err = String::from_utf8_lossy(&loser.stderr);
+    assert!(
+        err.contains("is writing") && loser.status.code() == Some(1),
+        "{err}"
+    );
+    assert_whole(&out);
+}
+
+/// An output folder that is a symbolic link is refused, and nothing is written through it.
+#[test]
+fn an_output_symlink_is_refused() {
+    let dir = scratch("symlink");
+    let elsewhere = dir.join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let link = dir.join("run");
+    std::os::unix::fs::symlink(&elsewhere, &link).unwrap();
+    let o = cdpr(&[
+        "simulate",
+        "sim1",
+        "--cycles",
+        "1",
+        "--out",
+        link.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("symbolic link"), "{err}");
+    assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0);
+}

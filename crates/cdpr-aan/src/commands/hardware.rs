@@ -2,7 +2,7 @@
 //! UDP protocol v1 of `docs/protocol.md`. The software supervisor is not a certified safety
 //! function: a real robot needs a hardware emergency stop and brakes.
 
-use crate::output::{publish_dir, staging_dir, write_atomic};
+use crate::output::{OutputFolder, write_atomic};
 use anyhow::{Context, Result, bail};
 use cdpr_core::control_loop::ControlLoop;
 use cdpr_core::controller::DesiredState;
@@ -27,8 +27,7 @@ use std::collections::BTreeMap;
 use std::io::{BufRead, BufWriter};
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 /// What the emulated robot measures.
@@ -288,14 +287,10 @@ fn serve_n<const N: usize>(
     let trajectory = scenario.trajectory()?;
     let period = trajectory.period();
     let dt = scenario.simulation.dt;
-    let staging = staging_dir(&args.out)?;
+    let folder = OutputFolder::begin(&args.out)?;
+    let staging = folder.path().to_path_buf();
     let mut log = SessionLog::create(&staging.join("session.mcap"))?;
     let link = UdpLink::connect(robot_addr)?;
-    let stop = Arc::new(AtomicBool::new(false));
-    {
-        let stop = stop.clone();
-        let _ = ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed));
-    }
     let (mut records_tx, mut records_rx) = rtrb::RingBuffer::<PeriodRecord<N>>::new(1 << 14);
     let (mut operator_tx, mut operator_rx) = rtrb::RingBuffer::<Operator>::new(64);
     let config = RuntimeConfig {
@@ -314,7 +309,7 @@ fn serve_n<const N: usize>(
     let priority = args.priority;
     let wait = Duration::from_secs_f64(args.wait);
     let reference = Desired(trajectory);
-    let thread_stop = stop.clone();
+    let thread_stop: &'static AtomicBool = &crate::output::INTERRUPTED;
     let (hello_tx, hello_rx) = std::sync::mpsc::channel::<u32>();
     let worker = std::thread::Builder::new()
         .name("cdpr-control".into())
@@ -336,7 +331,7 @@ fn serve_n<const N: usize>(
                 first,
                 &mut records_tx,
                 &mut operator_rx,
-                &thread_stop,
+                thread_stop,
             );
             (outcome, status)
         })
@@ -349,7 +344,7 @@ fn serve_n<const N: usize>(
             let (outcome, _) = worker
                 .join()
                 .map_err(|_| anyhow::anyhow!("the control thread panicked"))?;
-            let _ = std::fs::remove_dir_all(&staging);
+            drop(folder);
             outcome?;
             bail!("the control thread ended before the session started");
         }
@@ -412,7 +407,7 @@ fn serve_n<const N: usize>(
         &staging.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    publish_dir(&staging, &args.out)?;
+    folder.publish()?;
     let state = outcome.control.state();
     let (code, what) = match outcome.ending {
         Ending::Completed => (0, "completed"),

@@ -1,7 +1,7 @@
 //! `scenario`, `simulate`, `reproduce`.
 
 use crate::figures;
-use crate::output::{Recorder, ensure_dir, progress, write_atomic};
+use crate::output::{OutputFolder, Recorder, ensure_dir, progress, write_atomic};
 use crate::report;
 use anyhow::{Context, Result, bail};
 use cdpr_core::math::Wrench;
@@ -90,8 +90,10 @@ fn comment_out(text: &str) -> String {
         .collect()
 }
 
-/// Runs one scenario and writes its files into `dir`. Returns the summary and the recorder
-/// (for figures that combine runs). An incomplete run still writes what it has, then fails.
+/// Runs one scenario into the results folder `dir`, atomically: the files are written into
+/// a locked staging folder beside it, which replaces `dir` only when complete, so an
+/// interruption or a failure leaves the previous complete folder. A run that failed midway
+/// is published (its summary says so) and then reported as an error.
 pub fn simulate_one(
     scenario: &Scenario,
     dir: &Path,
@@ -101,7 +103,33 @@ pub fn simulate_one(
 ) -> Result<(RunSummary, Recorder)> {
     // every check before any file is touched
     cdpr_sim::run::preflight(scenario).with_context(|| format!("scenario `{}`", scenario.name))?;
-    ensure_dir(dir)?;
+    let folder = OutputFolder::begin(dir)?;
+    let result = simulate_into(scenario, folder.path(), options, summary_only, bar);
+    if crate::output::interrupted() {
+        drop(folder);
+        bail!("interrupted: {} is unchanged", dir.display());
+    }
+    let (summary, rec) = result?;
+    folder.publish()?;
+    if !summary.complete {
+        bail!(
+            "scenario `{}` stopped early: {} (its files are in {})",
+            scenario.name,
+            summary.error.clone().unwrap_or_default(),
+            dir.display()
+        );
+    }
+    Ok((summary, rec))
+}
+
+/// Runs one scenario and writes its files into the existing folder `dir`.
+fn simulate_into(
+    scenario: &Scenario,
+    dir: &Path,
+    options: &RunOptions,
+    summary_only: bool,
+    bar: ProgressBar,
+) -> Result<(RunSummary, Recorder)> {
     let mut rec = Recorder::new(if summary_only { None } else { Some(dir) }, bar)?;
     let summary = run(scenario, options, &mut rec)
         .with_context(|| format!("scenario `{}`", scenario.name))?;
@@ -116,14 +144,6 @@ pub fn simulate_one(
     )?;
     if !summary_only && !rec.last_cycle.is_empty() {
         figures::run_figures(dir, &scenario.name, &rec)?;
-    }
-    if !summary.complete {
-        bail!(
-            "scenario `{}` stopped early: {} (files so far are in {})",
-            scenario.name,
-            summary.error.clone().unwrap_or_default(),
-            dir.display()
-        );
     }
     Ok((summary, rec))
 }
@@ -178,6 +198,15 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         cycles: args.cycles,
         initial_weights: None,
     };
+    let mut names = std::collections::BTreeSet::new();
+    for r in &runs {
+        if !names.insert(r.name.as_str()) {
+            bail!(
+                "two scenarios of this batch are named `{}`: they would write the same folder (give one another `name`)",
+                r.name
+            );
+        }
+    }
     if runs.len() == 1 {
         let s = &runs[0];
         let dir = args
@@ -298,15 +327,19 @@ pub const PAPER_RATIO: f64 = 3.3;
 
 /// `cdpr-aan reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> Result<()> {
-    let out = &args.out;
-    ensure_dir(out)?;
+    let target = &args.out;
+    let folder = OutputFolder::begin(target)?;
+    let out = &folder.path().to_path_buf();
     let started = std::time::Instant::now();
     let scenarios: Vec<Scenario> = ["sim1", "sim2", "sim3"]
         .iter()
         .map(|n| Scenario::resolve(n))
         .collect::<Result<_, _>>()?;
     let steps = |s: &Scenario| (s.cycles as f64 * 3.0 / s.simulation.dt) as u64;
-    let (s1, rec1) = simulate_one(
+    for name in ["sim1", "sim2", "sim3"] {
+        ensure_dir(&out.join(name))?;
+    }
+    let (s1, rec1) = simulate_into(
         &scenarios[0],
         &out.join("sim1"),
         &RunOptions::default(),
@@ -320,7 +353,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     };
     let (r2, r3) = rayon::join(
         || {
-            simulate_one(
+            simulate_into(
                 &scenarios[1],
                 &out.join("sim2"),
                 &from_sim1,
@@ -329,7 +362,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
             )
         },
         || {
-            simulate_one(
+            simulate_into(
                 &scenarios[2],
                 &out.join("sim3"),
                 &from_sim1,
@@ -375,10 +408,15 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
         &out.join("report.md"),
         report::render(&rep, &extra).as_bytes(),
     )?;
+    if crate::output::interrupted() {
+        drop(folder);
+        bail!("interrupted: {} is unchanged", target.display());
+    }
+    folder.publish()?;
     println!("{}", report::claims_table(&rep));
     println!(
         "report, figures and data in {} ({:.1} s)",
-        out.display(),
+        target.display(),
         started.elapsed().as_secs_f64()
     );
     Ok(())
