@@ -1,7 +1,7 @@
 //! `workspace` and `sweep`: design tools.
 
 use super::parse_triple;
-use crate::output::{ensure_dir, progress, write_atomic};
+use crate::output::{OutputFolder, progress, write_atomic};
 use crate::plot::{Chart, HeatMap, Series};
 use anyhow::{Context, Result, bail};
 use cdpr_core::controller::Controller;
@@ -104,7 +104,8 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
             .unwrap_or_else(|| Wrench::new(200.0, 200.0, 1.2)),
     };
     let trajectory = scenario.trajectory()?;
-    ensure_dir(&args.out)?;
+    let folder = OutputFolder::begin(&args.out)?;
+    let staged = folder.path().to_path_buf();
     let started = std::time::Instant::now();
     let (m, margins) = with_cables!(file.cables.len(), N => {
         let robot = file.build::<N>()?;
@@ -138,7 +139,7 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         value_label: "closure fraction".into(),
         paths: vec![Series::new("gait path (shank CoM)", path.clone())],
     }
-    .save(&args.out, "closure")?;
+    .save(&staged, "closure")?;
     HeatMap {
         title: format!("Tension factor (0 at the closure boundary), {phi_text}"),
         xs: m.xs.clone(),
@@ -147,7 +148,7 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         value_label: "tension factor".into(),
         paths: vec![Series::new("gait path (shank CoM)", path.clone())],
     }
-    .save(&args.out, "tension_factor")?;
+    .save(&staged, "tension_factor")?;
     HeatMap {
         title: format!("Controller-feasible workspace: share of the command box, {phi_text}"),
         xs: m.xs.clone(),
@@ -156,7 +157,7 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         value_label: "feasible share".into(),
         paths: vec![Series::new("gait path (shank CoM)", path)],
     }
-    .save(&args.out, "feasible")?;
+    .save(&staged, "feasible")?;
     let json = serde_json::json!({
         "robot": file.name,
         "phis_rad": phis,
@@ -170,7 +171,7 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         "map": m,
     });
     write_atomic(
-        &args.out.join("workspace.json"),
+        &staged.join("workspace.json"),
         serde_json::to_string_pretty(&json)?.as_bytes(),
     )?;
     println!(
@@ -192,6 +193,7 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         "controller-feasible share of the frame: {:.1}%",
         100.0 * frac(&m.feasible_scale)
     );
+    folder.publish()?;
     let c = &margins.closure_margin;
     println!(
         "gait path: smallest closure margin {:.4} at t = {:.3} s, pose ({:.4}, {:.4}, {:.4})",
@@ -302,7 +304,9 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     }
     // validate the whole grid before running anything
     cdpr_sim::sweep::grid(&base, &params, args.compare_law)?;
-    ensure_dir(&out)?;
+    let target = out;
+    let folder = OutputFolder::begin(&target)?;
+    let out = folder.path().to_path_buf();
     let started = std::time::Instant::now();
     let bar = progress(size(&params, args.compare_law) as u64, "sweep");
     let points = run_sweep(&base, &params, args.compare_law, &options, &|| bar.inc(1))?;
@@ -338,13 +342,18 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             chart.save(&out, col)?;
         }
     }
+    if crate::output::interrupted() {
+        drop(folder);
+        bail!("interrupted: {} is unchanged", target.display());
+    }
+    folder.publish()?;
     let failed = points.iter().filter(|p| p.result.is_err()).count();
     print!("{}", sweep_csv(&params, &points));
     println!(
         "{} runs ({failed} failed) in {:.2} s; sweep.csv and plots in {}",
         points.len(),
         started.elapsed().as_secs_f64(),
-        out.display()
+        target.display()
     );
     Ok(())
 }

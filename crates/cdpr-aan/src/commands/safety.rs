@@ -1,6 +1,6 @@
 //! `robustness`: what the controller rides through and what the supervisor catches.
 
-use crate::output::{ensure_dir, progress, write_atomic};
+use crate::output::{OutputFolder, progress, write_atomic};
 use crate::plot::Chart;
 use anyhow::{Result, bail};
 use cdpr_sim::Scenario;
@@ -69,7 +69,9 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| crate::default_out(&format!("robustness-{}", base.name)));
-    ensure_dir(&out)?;
+    let target = out;
+    let folder = OutputFolder::begin(&target)?;
+    let out = folder.path().to_path_buf();
     let w0 = initial_weights(&base, base.controller.config().neurons(), 0)?;
     let options = RunOptions {
         cycles: args.cycles,
@@ -87,12 +89,17 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
     plots(&out, &rows)?;
     let md = markdown(&base, &args, &rows, elapsed);
     write_atomic(&out.join("robustness.md"), md.as_bytes())?;
+    if crate::output::interrupted() {
+        drop(folder);
+        bail!("interrupted: {} is unchanged", target.display());
+    }
+    folder.publish()?;
     let unsafe_runs = rows.iter().filter(|r| r.outcome == Outcome::Unsafe).count();
     println!("{}", summary_table(&rows));
     println!(
         "{} runs in {elapsed:.1} s, {unsafe_runs} unsafe; robustness.csv, robustness.md and plots in {}",
         rows.len(),
-        out.display()
+        target.display()
     );
     Ok(())
 }
