@@ -1,4 +1,4 @@
-//! The figures of spec section 8, drawn from a [`Recorder`].
+//! The figures of docs/scenarios.md section 8, drawn from a [`Recorder`].
 
 use crate::output::{Kept, Recorder};
 use crate::plot::Chart;

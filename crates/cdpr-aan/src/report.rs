@@ -52,7 +52,7 @@ fn claims(r: &Reproduction) -> Vec<(String, String, String, String)> {
             verdict(l1.rms_position_error_m < DEAD_ZONE_M).into(),
         ),
         (
-            "sim1: the network learns gravity slowly (spec 7: first cycles sag about 0.2 m)".into(),
+            "sim1: the network learns gravity slowly (docs/scenarios.md section 7 expects a first-cycle sag of about 0.2 m)".into(),
             "about 0.2 m".into(),
             format!("cycle-1 max |e_p| = {first_sag:.3} m"),
             verdict((0.1..0.3).contains(&first_sag)).into(),
@@ -174,7 +174,7 @@ pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
     );
     let _ = writeln!(
         s,
-        "`shared/spec/paper-scenarios.md` to the letter; sim2 and sim3 start from sim1's final weights.\n"
+        "`docs/scenarios.md` to the letter; sim2 and sim3 start from sim1's final weights.\n"
     );
     let _ = writeln!(s, "## The paper's claims beside the measured values\n");
     s.push_str(&claims_table(r));
@@ -184,7 +184,7 @@ pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
     );
     let _ = writeln!(
         s,
-        "unknown (spec section 7); the qualitative claim, more effort for a smaller error, is what is checked.\n"
+        "unknown (docs/scenarios.md section 7); the qualitative claim, more effort for a smaller error, is what is checked.\n"
     );
     let _ = writeln!(s, "## Per-cycle numbers (last cycle)\n");
     let _ = writeln!(

@@ -41,7 +41,7 @@ pub struct CableRobot<const N: usize> {
 }
 
 impl CableRobot<4> {
-    /// The default robot of spec section 1: a 4-cable cross configuration, 1.7 m x 1.9 m frame.
+    /// The default robot of docs/scenarios.md section 1: a 4-cable cross configuration, 1.7 m x 1.9 m frame.
     pub fn paper() -> Self {
         let cable = |ax, ay, bx, by| Cable {
             anchor: Vector2::new(ax, ay),

@@ -7,7 +7,7 @@
 //!
 //! | method | alpha | bounds |
 //! |---|---|---|
-//! | [`TensionMethod::Paper`] | lowest tension exactly `tau_min` (spec section 3), then clamp | clamps, reports saturation |
+//! | [`TensionMethod::Paper`] | lowest tension exactly `tau_min` (docs/scenarios.md section 3), then clamp | clamps, reports saturation |
 //! | [`TensionMethod::Bounded`] | least 2-norm inside the interval the bounds allow | exact, or a typed error |
 //!
 //! For more than 4 cables, [`TensionMethod::Bounded`] solves the least-norm quadratic
@@ -22,7 +22,7 @@ use thiserror::Error;
 /// How tensions are chosen among all that realise a wrench.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum TensionMethod {
-    /// Eq. (9) with the minimum-tension alpha rule of spec section 3, then clamping to the
+    /// Eq. (9) with the minimum-tension alpha rule of docs/scenarios.md section 3, then clamping to the
     /// limits (a clamp at `tau_max` is reported as saturation). 4 cables only.
     Paper,
     /// Honours `tau_min <= tau <= tau_max` exactly with the least 2-norm, or fails with

@@ -4,10 +4,10 @@
 //! and the patient (subject models), feeds the very controller, tension distribution and
 //! supervisor a real robot would run, and measures what happens.
 //!
-//! - [`trajectory`]: the built-in gait (spec section 2) and CSV cycles by periodic spline;
-//! - [`subject`]: passive, resisting and able subjects (spec section 5);
-//! - [`plant`]: RK4 with zero-order hold and the Jacobian per stage (spec section 6);
-//! - [`scenario`]: TOML scenarios, the built-in `sim1`, `sim2`, `sim3` (spec section 7);
+//! - [`trajectory`]: the built-in gait (docs/scenarios.md section 2) and CSV cycles by periodic spline;
+//! - [`subject`]: passive, resisting and able subjects (docs/scenarios.md section 5);
+//! - [`plant`]: RK4 with zero-order hold and the Jacobian per stage (docs/scenarios.md section 6);
+//! - [`scenario`]: TOML scenarios, the built-in `sim1`, `sim2`, `sim3` (docs/scenarios.md section 7);
 //! - [`simulation`]: the control loop and [`run`](crate::run::run) with per-cycle metrics;
 //! - [`faults`] and [`supervision`]: fault injection and the supervisor's settings;
 //! - [`batch`], [`sweep`], [`workspace`], [`robustness`]: many runs on every core.

@@ -1,4 +1,4 @@
-//! Per-cycle metrics (spec section 6): effort integrals, tracking errors, tension extremes.
+//! Per-cycle metrics (docs/scenarios.md section 6): effort integrals, tracking errors, tension extremes.
 
 use cdpr_core::math::{Real, Wrench};
 use serde::{Deserialize, Serialize};

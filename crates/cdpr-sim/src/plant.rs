@@ -1,6 +1,6 @@
 //! The simulated robot: eq. (1) integrated by classical RK4 with the inputs held over the
-//! control period (zero-order hold) and the Jacobian re-evaluated at every stage (spec
-//! section 6).
+//! control period (zero-order hold) and the Jacobian re-evaluated at every stage
+//! (docs/scenarios.md section 6).
 
 use cdpr_core::ModelError;
 use cdpr_core::math::{Acceleration, Pose, Real, Tensions, Twist, Wrench};

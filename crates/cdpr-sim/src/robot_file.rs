@@ -19,7 +19,7 @@ pub struct CableFile {
     pub attachment: [Real; 2],
 }
 
-/// A planar CDPR as a file. Every key has a default (the paper's robot, spec section 1).
+/// A planar CDPR as a file. Every key has a default (the paper's robot, docs/scenarios.md section 1).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotFile {

@@ -508,7 +508,7 @@ fn run_with<const N: usize>(
 }
 
 /// The paper's three simulations, summary only: sim1, then sim2 and sim3 from sim1's final
-/// weights (spec section 7). `reproduce` does the same with files and figures.
+/// weights (docs/scenarios.md section 7). `reproduce` does the same with files and figures.
 pub fn run_paper() -> Result<[RunSummary; 3], SimError> {
     let builtin = |name: &str| Scenario::resolve(name);
     let s1 = run(&builtin("sim1")?, &RunOptions::default(), &mut ())?;

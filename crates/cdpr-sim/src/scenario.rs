@@ -22,7 +22,7 @@ pub const MAX_SAMPLES_PER_RUN: f64 = 200_000_000.0;
 /// Most neurons of the network (each has 10 inputs and 3 weights).
 pub const MAX_NEURONS: usize = 1000;
 
-/// The built-in scenarios, `(name, TOML)`: the paper's three simulations (spec section 7).
+/// The built-in scenarios, `(name, TOML)`: the paper's three simulations (docs/scenarios.md section 7).
 pub const BUILTIN: [(&str, &str); 3] = [
     ("sim1", include_str!("../scenarios/sim1.toml")),
     ("sim2", include_str!("../scenarios/sim2.toml")),
@@ -102,7 +102,7 @@ impl Default for LinkSection {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum TrajectoryKind {
-    /// The built-in gait of spec section 2.
+    /// The built-in gait of docs/scenarios.md section 2.
     #[default]
     Gait,
     /// One cycle from a CSV file `t,x,y,phi`.
@@ -155,7 +155,7 @@ pub enum LawName {
     Pd,
 }
 
-/// `[controller]`: the paper's Table 1 and spec section 4 by default.
+/// `[controller]`: the paper's Table 1 and docs/scenarios.md section 4 by default.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSection {
@@ -187,7 +187,7 @@ pub struct ControllerSection {
     /// Projection boundary layer `epsilon` in (0, 1]. Default 0.1.
     pub epsilon: Real,
     /// Low-pass time constant (s) on the network's `e_ddot` input; 0 = raw backward
-    /// difference (default, the spec's). A few ms help against velocity noise.
+    /// difference (default, docs/scenarios.md section 4). A few ms help against velocity noise.
     pub accel_filter_time: Real,
     /// Initial weights: `"zero"` (default), a path to a `weights.csv` of an earlier run
     /// (relative to the scenario file), or `"scenario:NAME"` to first run scenario NAME
@@ -258,7 +258,7 @@ pub enum SubjectKind {
     Able,
 }
 
-/// `[subject]` (spec section 5). Keys that do not belong to `kind` are ignored.
+/// `[subject]` (docs/scenarios.md section 5). Keys that do not belong to `kind` are ignored.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SubjectSection {
@@ -307,7 +307,7 @@ impl SubjectSection {
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum MethodName {
-    /// Eq. (9) with the minimum-tension rule, clamped (spec section 3).
+    /// Eq. (9) with the minimum-tension rule, clamped (docs/scenarios.md section 3).
     #[default]
     Paper,
     /// Exact bounds, least norm.

@@ -1,4 +1,4 @@
-//! Models of the person in the robot: the wrench `tau_s` their leg applies (spec section 5).
+//! Models of the person in the robot: the wrench `tau_s` their leg applies (docs/scenarios.md section 5).
 
 use cdpr_core::controller::{DesiredState, Measurement};
 use cdpr_core::math::{Real, Wrench};

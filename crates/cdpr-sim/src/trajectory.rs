@@ -1,6 +1,6 @@
 //! Desired trajectories `q_d(t)` with exact first and second derivatives.
 //!
-//! - [`Gait`]: the built-in 3-second gait of spec section 2 (two-link leg, Fourier series of
+//! - [`Gait`]: the built-in 3-second gait of docs/scenarios.md section 2 (two-link leg, Fourier series of
 //!   the thigh and shank inclinations).
 //! - [`SplineTrajectory`]: one cycle read from CSV (`t,x,y,phi`), made periodic by a C2
 //!   periodic cubic spline per coordinate.
@@ -14,7 +14,7 @@ use std::path::Path;
 /// Fourier coefficients `(a0, [(a_k, b_k); 4])` of an inclination in degrees.
 pub type FourierSeries = (Real, [(Real, Real); 4]);
 
-/// Thigh inclination from vertical (degrees), spec section 2.
+/// Thigh inclination from vertical (degrees), docs/scenarios.md section 2.
 pub const THIGH_SERIES: FourierSeries = (
     6.858,
     [
@@ -25,7 +25,7 @@ pub const THIGH_SERIES: FourierSeries = (
     ],
 );
 
-/// Shank inclination from vertical (degrees), spec section 2.
+/// Shank inclination from vertical (degrees), docs/scenarios.md section 2.
 pub const SHANK_SERIES: FourierSeries = (
     -16.017,
     [
@@ -36,7 +36,7 @@ pub const SHANK_SERIES: FourierSeries = (
     ],
 );
 
-/// The built-in gait of spec section 2: the hip is fixed, the thigh and shank inclinations
+/// The built-in gait of docs/scenarios.md section 2: the hip is fixed, the thigh and shank inclinations
 /// follow 4-harmonic Fourier series of `s = t / T`, and the pose is that of the shank's
 /// centre of mass: `x_d = L_T sin(theta_T) + d_c sin(theta_S)`,
 /// `y_d = hip_y - L_T cos(theta_T) - d_c cos(theta_S)`, `phi_d = theta_S`.

@@ -27,7 +27,7 @@ use thiserror::Error;
 pub enum ControlLaw {
     /// The bounded assist-as-needed law, eq. (10).
     Aan,
-    /// The PD-type law, eq. (23) (the paper's `K_d r_dot` read as `K_d r`, spec section 4).
+    /// The PD-type law, eq. (23) (the paper's `K_d r_dot` read as `K_d r`, docs/scenarios.md section 4).
     Pd,
 }
 
@@ -41,7 +41,7 @@ impl ControlLaw {
     }
 }
 
-/// Gains and parameters of the controller, defaults from the paper's Table 1 and spec
+/// Gains and parameters of the controller, defaults from the paper's Table 1 and docs/scenarios.md
 /// section 4. Units follow from `tau0` in (N, N, N m) and errors in (m, m, rad).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ControllerConfig {
@@ -70,7 +70,7 @@ pub struct ControllerConfig {
     /// Projection boundary-layer width `epsilon` in (0, 1]. Default 0.1.
     pub epsilon: Real,
     /// Time constant (s) of a first-order low-pass filter on the backward-difference
-    /// `e_ddot` fed to the network; 0 (default, the spec's choice) feeds it raw. A real
+    /// `e_ddot` fed to the network; 0 (default, docs/scenarios.md section 4) feeds it raw. A real
     /// robot with velocity noise wants a few ms: the difference amplifies noise by `1/dt`.
     pub accel_filter_time: Real,
 }
@@ -82,7 +82,7 @@ impl Default for ControllerConfig {
 }
 
 impl ControllerConfig {
-    /// The paper's Table 1 with spec section 4's network (sim1's `rho = 1e-4`).
+    /// The paper's Table 1 with docs/scenarios.md section 4's network (sim1's `rho = 1e-4`).
     pub fn paper() -> Self {
         Self {
             law: ControlLaw::Aan,
@@ -177,7 +177,7 @@ impl ControllerConfig {
     }
 }
 
-/// `count` centres evenly spaced in `[lo, hi]` (spec section 4: `mu_i = -7 + 14 (i-1)/8`).
+/// `count` centres evenly spaced in `[lo, hi]` (docs/scenarios.md section 4: `mu_i = -7 + 14 (i-1)/8`).
 pub fn even_centres(count: usize, lo: Real, hi: Real) -> Vec<Real> {
     match count {
         0 => Vec::new(),
@@ -484,7 +484,7 @@ impl Controller {
     }
 
     /// Writes `Proj(Y)` of eq. (12) into `self.update`, `Y = Gamma (sigma r^T - rho W)`,
-    /// with the smooth projection of spec section 4 (Lavretsky & Wise on the whole matrix):
+    /// with the smooth projection of docs/scenarios.md section 4 (Lavretsky & Wise on the whole matrix):
     /// `f = ((1+eps)|W|^2 - W_max^2) / (eps W_max^2)`; if `f > 0` and `<Y, grad f> > 0`,
     /// `Proj(Y) = Y - <Y, W>/|W|^2 f W` (the `grad f = 2 (1+eps) W / (eps W_max^2)` factors
     /// cancel). Returns whether the projection acted, and `|W|_F^2` of the current weights.

@@ -3,7 +3,7 @@
 use crate::math::{Real, Wrench};
 
 /// Number of network inputs: `z = [1, e, e_dot, e_ddot]` (paper section 3.1) has
-/// 1 + 3 + 3 + 3 = 10 entries. The paper and the spec say `N1 = 13`, which the listed
+/// 1 + 3 + 3 + 3 = 10 entries. The paper says `N1 = 13`, which the listed
 /// composition cannot give; this crate follows the explicit list (docs/choices.md).
 pub const INPUTS: usize = 10;
 

@@ -1,4 +1,4 @@
-//! Kinematics and tension distribution: spec section 1 reference values, finite-difference
+//! Kinematics and tension distribution: docs/scenarios.md section 1 reference values, finite-difference
 //! Jacobians, null-space identities, exactness and bounds of both methods.
 
 use cdpr_core::prelude::*;

@@ -1,4 +1,4 @@
-//! The paper's claims (spec sections 7-8) as integration tests, on the built-in scenarios.
+//! The paper's claims (docs/scenarios.md sections 7-8) as integration tests, on the built-in scenarios.
 
 use cdpr_sim::run::RunSummary;
 use cdpr_sim::{RunOptions, Scenario, run};
@@ -76,7 +76,7 @@ fn pd_spends_more_effort_for_smaller_error() {
 }
 
 /// The supervisor runs in the paper scenarios and never acts: no trip, no rate limiting, so
-/// the numbers are the spec's.
+/// the numbers are those of docs/scenarios.md.
 #[test]
 fn paper_scenarios_run_without_a_trip() {
     for s in runs() {

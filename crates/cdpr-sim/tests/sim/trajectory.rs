@@ -1,4 +1,4 @@
-//! Desired trajectories: the spec's check values, exact derivatives, the periodic spline.
+//! Desired trajectories: the check values of docs/scenarios.md section 2, exact derivatives, the periodic spline.
 
 use cdpr_sim::trajectory::{Gait, SplineTrajectory, Trajectory};
 use std::f64::consts::PI;
