@@ -119,12 +119,18 @@ impl OutputFolder {
                 }
             }
         }
-        // staging folders of killed runs, now that nobody else writes here
+        // staging folders of killed runs, now that nobody else writes here; a previous
+        // folder left aside by a crash mid-publish goes back in place first
         if let Ok(entries) = std::fs::read_dir(parent) {
             let prefix = format!(".{name}.tmp-");
             for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(&prefix) {
-                    let _ = std::fs::remove_dir_all(e.path());
+                let n = e.file_name().to_string_lossy().into_owned();
+                if n.starts_with(&prefix) {
+                    if n.ends_with(".old") && !target.exists() {
+                        let _ = std::fs::rename(e.path(), target);
+                    } else {
+                        let _ = std::fs::remove_dir_all(e.path());
+                    }
                 }
             }
         }
@@ -161,21 +167,45 @@ impl Drop for OutputFolder {
     }
 }
 
-/// Moves a complete `staging` folder into place at `target`: an existing `target` is moved
-/// aside first and removed after, so a reader sees the old complete folder or the new one.
+/// Moves a complete `staging` folder into place at `target`. An existing `target` is
+/// swapped with it in one atomic `renameat2(RENAME_EXCHANGE)` and then removed, so at every
+/// instant `target` is the old complete folder or the new one. Where the file system cannot
+/// exchange, the old folder is moved aside first (a crash between the two renames leaves it
+/// as `.<name>.tmp-<pid>.old`, which the next run of that folder puts back).
 pub fn publish_dir(staging: &Path, target: &Path) -> Result<()> {
-    let old = staging.with_extension("old");
-    let had_old = target.exists();
-    if had_old {
+    if target.exists() {
+        use nix::fcntl::{AT_FDCWD, RenameFlags, renameat2};
+        match renameat2(
+            AT_FDCWD,
+            staging,
+            AT_FDCWD,
+            target,
+            RenameFlags::RENAME_EXCHANGE,
+        ) {
+            Ok(()) => {
+                // `staging` now holds the previous results
+                let _ = std::fs::remove_dir_all(staging);
+                return Ok(());
+            }
+            Err(nix::errno::Errno::EINVAL | nix::errno::Errno::ENOSYS) => {}
+            Err(e) => {
+                return Err(std::io::Error::from(e))
+                    .with_context(|| format!("cannot move the results into {}", target.display()));
+            }
+        }
+        let old = staging.with_extension("old");
+        if old.exists() {
+            let _ = std::fs::remove_dir_all(&old);
+        }
         std::fs::rename(target, &old)
             .with_context(|| format!("cannot move the previous {} aside", target.display()))?;
+        std::fs::rename(staging, target)
+            .with_context(|| format!("cannot move the results into {}", target.display()))?;
+        let _ = std::fs::remove_dir_all(&old);
+        return Ok(());
     }
     std::fs::rename(staging, target)
-        .with_context(|| format!("cannot move the results into {}", target.display()))?;
-    if had_old {
-        let _ = std::fs::remove_dir_all(&old);
-    }
-    Ok(())
+        .with_context(|| format!("cannot move the results into {}", target.display()))
 }
 
 /// Creates `dir` and its parents.
