@@ -24,9 +24,8 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     Ok(())
 }
 
-/// A fresh, empty staging folder beside `target` (same file system, so the final rename is
-/// atomic): `.<name>.tmp-<pid>`, removed first if a crashed run left it.
-pub fn staging_dir(target: &Path) -> Result<std::path::PathBuf> {
+/// The file name of `target` and its parent folder (created if missing).
+fn name_and_parent(target: &Path) -> Result<(String, PathBuf)> {
     let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -34,9 +33,17 @@ pub fn staging_dir(target: &Path) -> Result<std::path::PathBuf> {
     let parent = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent)
+        .unwrap_or(Path::new("."))
+        .to_path_buf();
+    std::fs::create_dir_all(&parent)
         .with_context(|| format!("cannot create folder {}", parent.display()))?;
+    Ok((name, parent))
+}
+
+/// A fresh, empty staging folder beside `target` (same file system, so the final rename is
+/// atomic): `.<name>.tmp-<pid>`, removed first if a crashed run left it.
+fn staging_dir(target: &Path) -> Result<std::path::PathBuf> {
+    let (name, parent) = name_and_parent(target)?;
     let staging = parent.join(format!(".{name}.tmp-{}", std::process::id()));
     if staging.exists() {
         std::fs::remove_dir_all(&staging)
@@ -70,16 +77,7 @@ pub struct OutputFolder {
 impl OutputFolder {
     /// Locks `target` and makes a fresh staging folder to write into.
     pub fn begin(target: &Path) -> Result<Self> {
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "out".into());
-        let parent = target
-            .parent()
-            .filter(|p| !p.as_os_str().is_empty())
-            .unwrap_or(Path::new("."));
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create folder {}", parent.display()))?;
+        let (name, parent) = name_and_parent(target)?;
         if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink()) {
             anyhow::bail!(
                 "{} is a symbolic link: give the real folder (results are never written through a link)",
@@ -121,7 +119,7 @@ impl OutputFolder {
         }
         // staging folders of killed runs, now that nobody else writes here; a previous
         // folder left aside by a crash mid-publish goes back in place first
-        if let Ok(entries) = std::fs::read_dir(parent) {
+        if let Ok(entries) = std::fs::read_dir(&parent) {
             let prefix = format!(".{name}.tmp-");
             for e in entries.flatten() {
                 let n = e.file_name().to_string_lossy().into_owned();
