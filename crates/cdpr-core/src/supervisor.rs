@@ -283,30 +283,6 @@ impl FaultReason {
             Self::EstimationFailed => 17,
         }
     }
-
-    /// The reason of a wire code (see [`FaultReason::code`]).
-    pub fn from_code(code: u8) -> Option<Self> {
-        const ALL: [FaultReason; 17] = [
-            FaultReason::Started,
-            FaultReason::Resumed,
-            FaultReason::OperatorHold,
-            FaultReason::Watchdog,
-            FaultReason::NonFiniteMeasurement,
-            FaultReason::ImplausibleJump,
-            FaultReason::Overspeed,
-            FaultReason::CableLost,
-            FaultReason::MeasuredTensionOutOfRange,
-            FaultReason::TensionTracking,
-            FaultReason::OutsideWorkspace,
-            FaultReason::TrackingError,
-            FaultReason::ControllerError,
-            FaultReason::TensionInfeasible,
-            FaultReason::CommandOutOfRange,
-            FaultReason::ModelError,
-            FaultReason::EstimationFailed,
-        ];
-        ALL.into_iter().find(|r| r.code() == code)
-    }
 }
 
 /// One state change.
@@ -670,27 +646,12 @@ impl<const N: usize> Supervisor<N> {
         self.failed = self.failed.union(lost);
         let pose = self.last_valid.map(|v| v.measurement.pose);
         self.hold_pose = pose.or(self.hold_pose);
-        let feasible = self
-            .hold_pose
-            .and_then(|q| self.hold_tensions(&q, &Twist::zeros(), &q))
-            .is_some();
-        let to = if feasible {
+        let to = if self.begin_ramp(time) {
             SupervisorState::Degraded
         } else {
             SupervisorState::Holding
         };
-        if self.log_len < MAX_TRANSITIONS {
-            self.log[self.log_len] = Some(Transition {
-                time,
-                from: self.state,
-                to,
-                reason: FaultReason::CableLost,
-                cables: lost,
-            });
-            self.log_len += 1;
-        }
-        self.state = to;
-        self.begin_ramp(time);
+        self.record(time, to, FaultReason::CableLost, lost);
     }
 
     fn enter_hold(&mut self, time: Real, to: SupervisorState, reason: FaultReason) {
@@ -698,21 +659,25 @@ impl<const N: usize> Supervisor<N> {
             self.hold_pose = Some(v.measurement.pose);
         }
         self.record(time, to, reason, CableSet::EMPTY);
-        self.begin_ramp(time);
+        let _ = self.begin_ramp(time);
     }
 
-    fn begin_ramp(&mut self, time: Real) {
+    /// Starts the ramp from the last command to the hold; returns whether an admissible
+    /// hold exists at the hold pose.
+    fn begin_ramp(&mut self, time: Real) -> bool {
         self.trip_time = time;
         self.hold_integral = Vector3::zeros();
         // without a previous command the ramp starts from the lowest tensions
         let floor = Tensions::<N>::repeat(self.model.tension_min);
         self.trip_tensions = self.last_output.unwrap_or(floor);
         self.hold_target = self.trip_tensions;
-        if let Some(q) = self.hold_pose {
-            if let Some(t) = self.hold_tensions(&q, &Twist::zeros(), &q) {
-                self.hold_target = t;
-            }
+        let hold = self
+            .hold_pose
+            .and_then(|q| self.hold_tensions(&q, &Twist::zeros(), &q));
+        if let Some(t) = hold {
+            self.hold_target = t;
         }
+        hold.is_some()
     }
 
     /// The hold command at measured pose `q`, velocity `v`, holding `target`, over the
