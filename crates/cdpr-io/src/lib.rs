@@ -27,13 +27,13 @@ pub enum IoError {
     #[error("`{0}` is not an address: expected IP:PORT, e.g. 127.0.0.1:9000")]
     Address(String),
     /// A socket could not be opened or connected.
-    #[error("cannot open a UDP socket for {0}: {1}")]
+    #[error("cannot open a UDP socket for {0}")]
     Socket(SocketAddr, #[source] std::io::Error),
     /// Receiving failed.
-    #[error("receiving from the robot failed: {0}")]
+    #[error("receiving from the robot failed")]
     Receive(#[source] std::io::Error),
     /// Sending failed.
-    #[error("sending to the robot failed: {0}")]
+    #[error("sending to the robot failed")]
     Send(#[source] std::io::Error),
     /// No measurement arrived after hello.
     #[error(
