@@ -1,7 +1,7 @@
 //! The figures of docs/scenarios.md section 8, drawn from a [`Recorder`].
 
-use crate::output::{Kept, Recorder};
 use crate::plot::Chart;
+use crate::record::{Kept, Recorder};
 use anyhow::Result;
 use std::path::Path;
 

@@ -6,8 +6,10 @@
 
 mod commands;
 mod figures;
+mod manifest;
 mod output;
 mod plot;
+mod record;
 mod report;
 
 use clap::{Parser, Subcommand};
@@ -76,9 +78,18 @@ fn main() {
         std::process::exit(101);
     }));
     let cli = Cli::parse();
-    // Ctrl-C and SIGTERM: long work stops at the next sample and removes what it staged
-    let _ = ctrlc::set_handler(|| {
+    // Ctrl-C and SIGTERM: long work stops at the next sample and removes what it staged.
+    // Work that does not look (a map, a sweep point) is given 2 s, then the process removes
+    // its staging folders and exits 130. `serve` is never cut short: it holds the body first.
+    let serve = matches!(cli.command, Command::Serve(_));
+    let _ = ctrlc::set_handler(move || {
         output::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed);
+        if !serve {
+            std::thread::sleep(std::time::Duration::from_secs(2));
+            output::abandon();
+            eprintln!("error: interrupted; the previous results are unchanged");
+            std::process::exit(130);
+        }
     });
     let result = match cli.command {
         Command::Robot(a) => commands::model::robot(a),

@@ -1,14 +1,9 @@
-//! Files of a run: `timeseries.csv` written while the run goes (flat memory), the buffers
-//! the figures need, atomic writes, and the progress bar.
+//! Results folders: the lock, the staging folder published in one rename, atomic writes,
+//! and the progress bar.
 
 use anyhow::{Context, Result};
-use cdpr_sim::SimError;
-use cdpr_sim::metrics::CycleMetrics;
-use cdpr_sim::robot_file::MAX_CABLES;
-use cdpr_sim::run::{Observer, RunInfo, SampleView};
 use indicatif::{ProgressBar, ProgressStyle};
-use std::fs::File;
-use std::io::{BufWriter, IsTerminal, Write};
+use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 /// Writes `contents` to `path` atomically: a temporary name in the same folder, then rename,
@@ -63,6 +58,33 @@ pub fn interrupted() -> bool {
     INTERRUPTED.load(std::sync::atomic::Ordering::Relaxed)
 }
 
+/// Staging folders and locks of the output folders being written, for [`abandon`].
+static STAGED: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn staged(path: &Path, add: bool) {
+    if let Ok(mut list) = STAGED.lock() {
+        if add {
+            list.push(path.to_path_buf());
+        } else {
+            list.retain(|p| p != path);
+        }
+    }
+}
+
+/// Removes every staging folder and lock of this process, for an exit that will not
+/// unwind (an interruption that work did not notice in time): the previous results stay.
+pub fn abandon() {
+    if let Ok(list) = STAGED.lock() {
+        for p in list.iter() {
+            if p.is_dir() {
+                let _ = std::fs::remove_dir_all(p);
+            } else {
+                let _ = std::fs::remove_file(p);
+            }
+        }
+    }
+}
+
 /// Exclusive right to write one results folder, held for a run: a lock file
 /// `.<name>.lock` beside the folder with the writer's process id. A second writer is refused
 /// with a sentence; a lock left by a process that no longer runs (killed) is taken over.
@@ -93,6 +115,7 @@ impl OutputFolder {
             {
                 Ok(mut f) => {
                     let _ = writeln!(f, "{}", std::process::id());
+                    staged(&lock, true);
                     break;
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && attempt == 0 => {
@@ -137,7 +160,9 @@ impl OutputFolder {
             lock,
             staging: None,
         };
-        folder.staging = Some(staging_dir(target)?);
+        let staging = staging_dir(target)?;
+        staged(&staging, true);
+        folder.staging = Some(staging);
         Ok(folder)
     }
 
@@ -150,6 +175,7 @@ impl OutputFolder {
     /// in one rename after being moved aside).
     pub fn publish(mut self) -> Result<()> {
         if let Some(staging) = self.staging.take() {
+            staged(&staging, false);
             publish_dir(&staging, &self.target)?;
         }
         Ok(())
@@ -159,8 +185,10 @@ impl OutputFolder {
 impl Drop for OutputFolder {
     fn drop(&mut self) {
         if let Some(staging) = self.staging.take() {
+            staged(&staging, false);
             let _ = std::fs::remove_dir_all(staging);
         }
+        staged(&self.lock, false);
         let _ = std::fs::remove_file(&self.lock);
     }
 }
@@ -225,191 +253,4 @@ pub fn progress(len: u64, what: &str) -> ProgressBar {
     );
     bar.set_prefix(what.to_string());
     bar
-}
-
-/// One sample kept for figures.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Kept {
-    /// Time (s).
-    pub t: f64,
-    /// True pose.
-    pub pose: [f64; 3],
-    /// Desired pose.
-    pub desired: [f64; 3],
-    /// `|e|`, `|r|`.
-    pub e_norm: f64,
-    /// `|r|`.
-    pub r_norm: f64,
-    /// `|tau0|` (N).
-    pub tau0_norm: f64,
-    /// Tensions (N).
-    pub tensions: [f64; MAX_CABLES],
-    /// Number of cables in `tensions`.
-    pub cables: usize,
-    /// `f_hat` (N, N, N m).
-    pub f_hat: [f64; 3],
-    /// `|W|_F`.
-    pub w_norm: f64,
-}
-
-/// Records a run: CSV as it goes, the last cycle in full and the whole run decimated.
-pub struct Recorder {
-    csv: Option<BufWriter<File>>,
-    csv_path: PathBuf,
-    /// Samples of the cycle in progress (at the end: the last cycle).
-    pub last_cycle: Vec<Kept>,
-    /// The previous complete cycle (in case the last is partial).
-    pub previous_cycle: Vec<Kept>,
-    /// Every `stride`-th sample of the whole run.
-    pub decimated: Vec<Kept>,
-    stride: u64,
-    count: u64,
-    current_cycle: u32,
-    bar: ProgressBar,
-    cables: usize,
-}
-
-impl Recorder {
-    /// A recorder writing `timeseries.csv` into `dir` (or no CSV when `dir` is `None`).
-    pub fn new(dir: Option<&Path>, bar: ProgressBar) -> Result<Self> {
-        let csv_path = dir.map(|d| d.join("timeseries.csv")).unwrap_or_default();
-        let csv = match dir {
-            Some(_) => Some(BufWriter::with_capacity(
-                1 << 16,
-                File::create(&csv_path)
-                    .with_context(|| format!("cannot create {}", csv_path.display()))?,
-            )),
-            None => None,
-        };
-        Ok(Self {
-            csv,
-            csv_path,
-            last_cycle: Vec::new(),
-            previous_cycle: Vec::new(),
-            decimated: Vec::new(),
-            stride: 1,
-            count: 0,
-            current_cycle: 1,
-            bar,
-            cables: 4,
-        })
-    }
-
-    /// Flushes the CSV and finishes the progress bar.
-    pub fn finish(&mut self) -> Result<()> {
-        self.bar.finish_and_clear();
-        if let Some(w) = self.csv.as_mut() {
-            w.flush()
-                .with_context(|| format!("cannot write {}", self.csv_path.display()))?;
-        }
-        Ok(())
-    }
-
-    /// The last complete cycle if the last one is short, else the last.
-    pub fn figure_cycle(&self) -> &[Kept] {
-        if self.last_cycle.len() * 2 < self.previous_cycle.len() {
-            &self.previous_cycle
-        } else {
-            &self.last_cycle
-        }
-    }
-}
-
-fn io(e: std::io::Error) -> SimError {
-    SimError::Output(format!("cannot write timeseries.csv: {e}"))
-}
-
-impl Observer for Recorder {
-    fn begin(&mut self, info: &RunInfo) -> Result<(), SimError> {
-        self.cables = info.cables;
-        self.stride = (info.total_steps / 4000).max(1);
-        self.bar.set_length(info.total_steps);
-        self.bar.set_message(info.name.clone());
-        let per_cycle = (info.period / info.dt).round() as usize + 1;
-        self.last_cycle.reserve(per_cycle);
-        self.previous_cycle.reserve(per_cycle);
-        if let Some(w) = self.csv.as_mut() {
-            let mut header = String::from(
-                "t,x,y,phi,x_d,y_d,phi_d,tau0_x,tau0_y,tau0_phi,fhat_x,fhat_y,fhat_phi",
-            );
-            for i in 1..=info.cables {
-                header.push_str(&format!(",tension_{i}"));
-            }
-            header
-                .push_str(",w_hat_norm,subject_x,subject_y,subject_phi,e_norm,r_norm,supervisor\n");
-            w.write_all(header.as_bytes()).map_err(io)?;
-        }
-        Ok(())
-    }
-
-    fn sample(&mut self, s: &SampleView<'_>) -> Result<(), SimError> {
-        if interrupted() {
-            return Err(SimError::Output("interrupted (Ctrl-C)".into()));
-        }
-        let c = s.control;
-        let (p, d) = (s.state.pose, s.desired.pose);
-        if let Some(w) = self.csv.as_mut() {
-            write!(
-                w,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                s.t,
-                p.x,
-                p.y,
-                p.z,
-                d.x,
-                d.y,
-                d.z,
-                c.tau0.x,
-                c.tau0.y,
-                c.tau0.z,
-                c.f_hat.x,
-                c.f_hat.y,
-                c.f_hat.z
-            )
-            .map_err(io)?;
-            for t in s.tensions {
-                write!(w, ",{t}").map_err(io)?;
-            }
-            writeln!(
-                w,
-                ",{},{},{},{},{},{},{}",
-                c.weight_norm,
-                s.subject.x,
-                s.subject.y,
-                s.subject.z,
-                (p - d).norm(),
-                c.filtered_error.norm(),
-                s.supervisor.name()
-            )
-            .map_err(io)?;
-        }
-        if s.cycle != self.current_cycle {
-            self.current_cycle = s.cycle;
-            std::mem::swap(&mut self.previous_cycle, &mut self.last_cycle);
-            self.last_cycle.clear();
-        }
-        let kept = Kept {
-            t: s.t,
-            pose: p.into(),
-            desired: d.into(),
-            e_norm: (p - d).norm(),
-            r_norm: c.filtered_error.norm(),
-            tau0_norm: c.tau0.norm(),
-            tensions: core::array::from_fn(|i| s.tensions.get(i).copied().unwrap_or(f64::NAN)),
-            cables: s.tensions.len(),
-            f_hat: c.f_hat.into(),
-            w_norm: c.weight_norm,
-        };
-        if self.count % self.stride == 0 {
-            self.decimated.push(kept);
-        }
-        self.last_cycle.push(kept);
-        self.count += 1;
-        if self.count % 1000 == 0 {
-            self.bar.set_position(self.count);
-        }
-        Ok(())
-    }
-
-    fn cycle_done(&mut self, _m: &CycleMetrics) {}
 }

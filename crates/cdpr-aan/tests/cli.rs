@@ -550,7 +550,65 @@ fn resource_bounds_and_impossible_requests_are_refused_before_any_file() {
             write("break.toml", "[faults]\ncable_break = 5\n"),
             "the robot has 4 cables",
         ),
+        // serde's [f64; 3] would keep the first three and drop the rest
+        (
+            write("kp.toml", "[controller]\nkp = [1, 2, 3, 4]\n"),
+            "key `kp`: expected 3 numbers, found 4",
+        ),
+        (
+            write(
+                "hip.toml",
+                "[trajectory]\nhip = [0, 0.94, 99, \"junk\", true]\n",
+            ),
+            "key `hip`",
+        ),
+        (
+            write("eta.toml", "[controller]\neta = 1e308\n"),
+            "`controller.eta` 1e308 is invalid: expected eta * dt <= 1",
+        ),
+        (
+            write("rho.toml", "[controller]\nrho = 1000\n"),
+            "rho * adaptation_gain * dt < 2",
+        ),
+        (write("dots.toml", "name = \"..\"\n"), "`name` \"..\""),
+        (
+            write("newline.toml", "name = \"a\\nb\"\n"),
+            "control character",
+        ),
+        // 300 zeros would hide the point
+        (
+            write("huge.toml", "[trajectory]\nperiod = 1e300\n"),
+            "in a 1e300 s cycle",
+        ),
+        (
+            write("anchor.toml", "robot = \"far.toml\"\n"),
+            "within 1000 m",
+        ),
     ];
+    std::fs::write(
+        dir.join("far.toml"),
+        cdpr(&["robot"])
+            .stdout
+            .iter()
+            .map(|&b| b as char)
+            .collect::<String>()
+            .replacen("anchor = [", "anchor = [1e308, 0.0] # ", 1),
+    )
+    .unwrap();
+    // a file that is not TOML is named, its contents never echoed
+    let passwd = write("passwd.toml", "robot = \"secret.txt\"\n");
+    std::fs::write(
+        dir.join("secret.txt"),
+        "root:x:0:0:hunter2:/root:/bin/bash\n",
+    )
+    .unwrap();
+    let o = cdpr(&["simulate", &passwd, "--out", out]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("secret.txt: line 1") && !err.contains("hunter2"),
+        "{err}"
+    );
     for (file, expect) in &files {
         let o = cdpr(&["simulate", file, "--summary-only", "--out", out]);
         let err = String::from_utf8_lossy(&o.stderr);
@@ -560,7 +618,12 @@ fn resource_bounds_and_impossible_requests_are_refused_before_any_file() {
             "{file}: {err}"
         );
     }
-    let cases: [(&[&str], &str); 6] = [
+    let cases: [(&[&str], &str); 8] = [
+        (&["workspace", "--phi-samples", "0"], "--phi-samples 0"),
+        (
+            &["simulate", "sim1", "--record-every", "0"],
+            "--record-every 0",
+        ),
         (
             &["robustness", "sim1", "--trials", "1000000000000"],
             "--trials",
@@ -641,7 +704,14 @@ fn assert_whole(dir: &std::path::Path) {
         3000 * summary["cycles"].as_array().unwrap().len()
     );
     assert_eq!(rows.last().unwrap().split(',').count(), width);
-    for f in ["weights.csv", "errors.png", "path.png"] {
+    for f in [
+        "weights.csv",
+        "errors.png",
+        "path.png",
+        "scenario.toml",
+        "robot.toml",
+        "manifest.json",
+    ] {
         assert!(dir.join(f).is_file(), "{f} missing");
     }
 }
@@ -662,28 +732,47 @@ fn a_killed_simulate_leaves_a_whole_folder() {
     ];
     assert!(cdpr(&args).status.success());
     assert_whole(&out);
-    for ms in [5u64, 40, 90, 150, 220, 300, 400] {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+    let spawn_for = |ms: u64| {
+        let child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
             .args(args)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
         std::thread::sleep(std::time::Duration::from_millis(ms));
+        child
+    };
+    for ms in [5u64, 40, 90, 150, 220, 300, 400] {
+        let mut child = spawn_for(ms);
         let _ = child.kill();
         let _ = child.wait();
         assert_whole(&out);
     }
+    // SIGTERM (what `timeout` and service managers send): the run stops and removes its
+    // staging folder and lock itself
+    let mut child = spawn_for(150);
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    let status = child.wait().unwrap();
+    assert_whole(&out);
+    if !status.success() {
+        // it was stopped rather than done: nothing of it is left beside the folder
+        assert!(beside(&dir, "run").is_empty(), "after SIGTERM");
+    }
     // the killed writers' lock and staging folders do not block the next run
     assert!(cdpr(&args).status.success());
     assert_whole(&out);
-    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+    assert_eq!(beside(&dir, "run"), Vec::<String>::new());
+}
+
+/// The entries of `dir` other than `keep` (staging folders, locks).
+fn beside(dir: &std::path::Path, keep: &str) -> Vec<String> {
+    std::fs::read_dir(dir)
         .unwrap()
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n != "run")
-        .collect();
-    assert!(leftovers.is_empty(), "{leftovers:?}");
+        .filter(|n| n != keep)
+        .collect()
 }
 
 /// Two runs into one folder at once: one is refused with a sentence, the other completes.
@@ -748,4 +837,93 @@ fn an_output_symlink_is_refused() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("symbolic link"), "{err}");
     assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0);
+}
+
+/// A results folder re-makes itself: `simulate DIR/scenario.toml` writes the same
+/// `summary.json`, byte for byte, for a scenario with its own robot file and for one that
+/// starts from another scenario's weights; the manifest lists every file and the schema.
+#[test]
+fn a_results_folder_re_makes_its_summary_bit_for_bit() {
+    let dir = scratch("remake");
+    for (name, scenario) in [
+        ("six", example("sim1-six-cable.toml")),
+        ("sim2", "sim2".to_string()),
+    ] {
+        let first = dir.join(format!("{name}-first"));
+        let again = dir.join(format!("{name}-again"));
+        let o = cdpr(&[
+            "simulate",
+            &scenario,
+            "--cycles",
+            "1",
+            "--out",
+            first.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let remade = first.join("scenario.toml");
+        let o = cdpr(&[
+            "simulate",
+            remade.to_str().unwrap(),
+            "--out",
+            again.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let read = |d: &std::path::Path| std::fs::read(d.join("summary.json")).unwrap();
+        assert!(read(&first) == read(&again), "{name}: summaries differ");
+        let manifest: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(first.join("manifest.json")).unwrap()).unwrap();
+        for f in [
+            "summary.json",
+            "timeseries.csv",
+            "scenario.toml",
+            "robot.toml",
+        ] {
+            assert!(manifest["files"][f]["format"].is_number(), "{name}: {f}");
+        }
+        let columns = manifest["timeseries"]["columns"].as_array().unwrap();
+        let header = std::fs::read_to_string(first.join("timeseries.csv")).unwrap();
+        let header = header.lines().next().unwrap().to_string();
+        let names: Vec<&str> = columns
+            .iter()
+            .map(|c| c["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(header, names.join(","), "{name}: header and manifest");
+        assert!(columns.iter().all(|c| c["unit"].is_string()));
+    }
+    // sim2 starts from sim1's final weights: they travel with the folder
+    assert!(dir.join("sim2-first/initial_weights.csv").is_file());
+    let six = std::fs::read_to_string(dir.join("six-first/timeseries.csv")).unwrap();
+    assert!(six.starts_with("cycle,t,") && six.contains(",tension_applied_6,"));
+}
+
+/// `--record-every K` keeps every K-th period; `--compress` writes the same text gzipped.
+#[test]
+fn record_every_and_compress_shape_the_time_series() {
+    use std::io::Read;
+    let dir = scratch("record");
+    let (plain, gz) = (dir.join("plain"), dir.join("gz"));
+    for (out, extra) in [(&plain, None), (&gz, Some("--compress"))] {
+        let mut args = vec![
+            "simulate",
+            "sim1",
+            "--cycles",
+            "1",
+            "--record-every",
+            "10",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let o = cdpr(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let text = std::fs::read_to_string(plain.join("timeseries.csv")).unwrap();
+    // 3000 periods in a 3 s cycle at 1 kHz, every 10th written, plus the header
+    assert_eq!(text.lines().count(), 301);
+    let mut unzipped = String::new();
+    flate2::read::GzDecoder::new(std::fs::File::open(gz.join("timeseries.csv.gz")).unwrap())
+        .read_to_string(&mut unzipped)
+        .unwrap();
+    assert_eq!(unzipped, text);
+    assert!(!gz.join("timeseries.csv").exists());
 }

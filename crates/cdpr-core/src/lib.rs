@@ -45,7 +45,7 @@ pub enum ModelError {
     #[error("a planar robot needs at least 4 cables, this one has {0}")]
     TooFewCables(usize),
     /// A parameter outside its range.
-    #[error("robot parameter `{name}` = {value} is invalid: expected {expected}")]
+    #[error("robot parameter `{name}` = {} is invalid: expected {expected}", math::Short(*.value))]
     Parameter {
         /// Field name.
         name: &'static str,
@@ -62,12 +62,18 @@ pub enum ModelError {
         /// Second cable (1-based).
         second: usize,
     },
-    /// An anchor or attachment coordinate is NaN or infinite.
-    #[error("cable {cable} has a non-finite anchor or attachment coordinate")]
-    NonFiniteGeometry {
+    /// An anchor or attachment coordinate is NaN, infinite or beyond
+    /// [`robot::MAX_COORDINATE`].
+    #[error(
+        "cable {cable} has an anchor or attachment coordinate that is not a finite number within 1000 m of the origin"
+    )]
+    GeometryOutOfRange {
         /// Cable (1-based).
         cable: usize,
     },
+    /// A pose with a NaN or infinite coordinate: whatever computed it diverged.
+    #[error("the pose is not finite (NaN or infinite): the computation that produced it diverged")]
+    NonFinitePose,
     /// A cable of zero length at some pose.
     #[error("cable {cable} has zero length at pose ({:.6}, {:.6}, {:.6})", .pose[0], .pose[1], .pose[2])]
     ZeroLengthCable {

@@ -50,3 +50,75 @@ pub fn rotation(phi: Real) -> Rotation2 {
 pub fn cross_z(a: &Vector2, b: &Vector2) -> Real {
     a.x * b.y - a.y * b.x
 }
+
+/// A number as messages print it: short and exact enough to find in a file. Plain decimal
+/// when that is at most 12 characters and the magnitude in [1e-4, 1e12) (`0.001`, `400`); otherwise six significant digits
+/// for magnitudes in [1e-3, 1e7) (`0.217346`), and scientific notation beyond (`1e-300`,
+/// `3e300`, `1.2346e-7`). Allocation-free.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Short(pub Real);
+
+/// Formats into a fixed buffer; fails when the text is longer than the limit.
+struct Fits {
+    buf: [u8; 24],
+    len: usize,
+    limit: usize,
+}
+
+impl Fits {
+    fn new(limit: usize) -> Self {
+        Self {
+            buf: [0; 24],
+            len: 0,
+            limit: limit.min(24),
+        }
+    }
+
+    fn text(&self) -> &str {
+        // only ASCII is ever written: digits, signs, '.', 'e', "NaN", "inf"
+        core::str::from_utf8(&self.buf[..self.len]).unwrap_or("?")
+    }
+}
+
+impl core::fmt::Write for Fits {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let end = self.len + s.len();
+        if end > self.limit {
+            return Err(core::fmt::Error);
+        }
+        self.buf[self.len..end].copy_from_slice(s.as_bytes());
+        self.len = end;
+        Ok(())
+    }
+}
+
+impl core::fmt::Display for Short {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        use core::fmt::Write;
+        let x = self.0;
+        let a = x.abs();
+        let mut plain = Fits::new(12);
+        if (a == 0.0 || (1e-4..1e12).contains(&a) || !a.is_finite()) && write!(plain, "{x}").is_ok()
+        {
+            return f.write_str(plain.text());
+        }
+        if (1e-3..1e7).contains(&a) {
+            let decimals = (5 - a.log10().floor() as i32).max(0) as usize;
+            let mut fixed = Fits::new(24);
+            if write!(fixed, "{x:.decimals$}").is_ok() {
+                let text = fixed.text();
+                let text = if text.contains('.') {
+                    text.trim_end_matches('0').trim_end_matches('.')
+                } else {
+                    text
+                };
+                return f.write_str(text);
+            }
+        }
+        let mut sci = Fits::new(12);
+        if write!(sci, "{x:e}").is_ok() {
+            return f.write_str(sci.text());
+        }
+        write!(f, "{x:.4e}")
+    }
+}

@@ -7,6 +7,11 @@ use crate::math::{Jacobian, Matrix3, Pose, Real, Tensions, Twist, Vector2, Wrenc
 /// Smallest cable length (m) and anchor separation (m) the model accepts.
 pub const MIN_LENGTH: Real = 1e-9;
 
+/// Largest anchor or attachment coordinate accepted (m). A rehabilitation CDPR spans a few
+/// metres; a coordinate beyond a kilometre is a typo, and squared lengths and workspace
+/// grids of such a frame would overflow.
+pub const MAX_COORDINATE: Real = 1000.0;
+
 /// One cable: where it leaves the frame and where it is tied to the body.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cable {
@@ -156,9 +161,9 @@ impl<const N: usize> CableRobot<N> {
                 .anchor
                 .iter()
                 .chain(c.attachment.iter())
-                .all(|v| v.is_finite()))
+                .all(|v| v.is_finite() && v.abs() <= MAX_COORDINATE))
             {
-                return Err(ModelError::NonFiniteGeometry { cable: i + 1 });
+                return Err(ModelError::GeometryOutOfRange { cable: i + 1 });
             }
             for (j, d) in self.cables.iter().enumerate().skip(i + 1) {
                 if (c.anchor - d.anchor).norm() < MIN_LENGTH {
@@ -210,9 +215,13 @@ impl<const N: usize> CableRobot<N> {
     /// Lengths and Jacobian at `pose` (paper section 2): with `s_i = B_i - A_i`,
     /// `l_i = |s_i|` and `J_i = [s_i^T, (b_i' x s_i)_z] / l_i`, `b_i' = R(phi) b_i`.
     ///
-    /// Fails only when a cable has zero length (its direction is undefined).
+    /// Fails when the pose is not finite (a diverged simulation or estimate) or a cable has
+    /// zero length (its direction is undefined).
     /// Allocation-free; about 40 flops and one `sin_cos` per pose.
     pub fn kinematics(&self, pose: &Pose) -> Result<Kinematics<N>, ModelError> {
+        if !pose.iter().all(|v| v.is_finite()) {
+            return Err(ModelError::NonFinitePose);
+        }
         let rot = rotation(pose.z);
         let mut lengths = Tensions::<N>::zeros();
         let mut jacobian = Jacobian::<N>::zeros();

@@ -113,7 +113,7 @@ impl Default for SupervisorConfig {
 
 /// A supervisor limit with a bad value.
 #[derive(Clone, Debug, Error, PartialEq)]
-#[error("supervisor field `{field}` = {value} is invalid: expected {expected}")]
+#[error("supervisor field `{field}` = {} is invalid: expected {expected}", crate::math::Short(*.value))]
 pub struct SupervisorConfigError {
     /// Field name.
     pub field: &'static str,

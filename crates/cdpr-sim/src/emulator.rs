@@ -14,6 +14,17 @@ use cdpr_core::controller::{DesiredState, Measurement};
 use cdpr_core::math::{Real, Tensions, Wrench};
 use cdpr_core::robot::{CableRobot, Kinematics};
 
+/// Farthest the simulated body may be from the origin (m), the frame's own bound
+/// ([`cdpr_core::robot::MAX_COORDINATE`]): beyond it the simulation has diverged, or the
+/// body fell with nothing to hold it, and the run stops with [`SimError::Diverged`].
+pub const MAX_BODY_DISTANCE_M: Real = cdpr_core::robot::MAX_COORDINATE;
+
+/// Largest orientation magnitude (rad) before the run is stopped as diverged (a thousand turns).
+pub const MAX_BODY_ANGLE_RAD: Real = 2000.0 * std::f64::consts::PI;
+
+/// Largest speed (norm of `q_dot`, m/s and rad/s mixed) before the run is stopped as diverged.
+pub const MAX_BODY_SPEED: Real = 1e4;
+
 /// What one period of the emulated robot did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Advanced<const N: usize> {
@@ -130,25 +141,28 @@ impl<const N: usize> Emulator<N> {
                 .compute(&kin, CableSet::EMPTY)
                 .unwrap_or(Real::NEG_INFINITY),
         };
-        let next = advance_from(
+        let diverged = SimError::Diverged {
+            t,
+            pose: [self.state.pose.x, self.state.pose.y, self.state.pose.z],
+        };
+        let next = match advance_from(
             &self.plant,
             &self.state,
             &kin,
             &inputs,
             self.dt,
             self.substeps,
-        )
-        .map_err(model)?;
-        if !next
-            .pose
-            .iter()
-            .chain(next.velocity.iter())
-            .all(|v| v.is_finite())
-        {
-            return Err(SimError::Diverged {
-                t,
-                pose: [self.state.pose.x, self.state.pose.y, self.state.pose.z],
-            });
+        ) {
+            Ok(next) => next,
+            Err(cdpr_core::ModelError::NonFinitePose) => return Err(diverged),
+            Err(e) => return Err(model(e)),
+        };
+        // NaN fails both comparisons
+        let sane = next.pose.xy().norm() <= MAX_BODY_DISTANCE_M
+            && next.pose.z.abs() <= MAX_BODY_ANGLE_RAD
+            && next.velocity.norm() <= MAX_BODY_SPEED;
+        if !sane {
+            return Err(diverged);
         }
         self.state = next;
         self.applied = Some(applied);

@@ -48,10 +48,12 @@ pub struct FaultSection {
     /// True body inertia over the model's. Default 1.
     pub inertia_scale: Real,
     /// Coulomb friction `F_s` added to the true plant (N, N, N m). Default [0, 0, 0].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub coulomb_friction: [Real; 3],
     /// `"none"` (default), `"sine"` or `"pulse"`.
     pub disturbance: DisturbanceKind,
     /// Disturbance amplitude (N, N, N m). Default [0, 0, 0].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub disturbance_amplitude: [Real; 3],
     /// Sine frequency (Hz). Default 1.
     pub disturbance_frequency: Real,
@@ -100,7 +102,10 @@ impl FaultSection {
     pub fn validate(&self) -> Result<(), SimError> {
         let bad = |field: &str, v: Real, expected: &str| SimError::Config {
             field: format!("faults.{field}"),
-            message: format!("{v} is invalid: expected {expected}"),
+            message: format!(
+                "{} is invalid: expected {expected}",
+                cdpr_core::math::Short(v)
+            ),
         };
         for (f, v) in [
             ("noise_position", self.noise_position),

@@ -15,6 +15,7 @@
 pub mod batch;
 pub mod emulator;
 pub mod faults;
+pub mod input;
 pub mod metrics;
 pub mod plant;
 pub mod rng;
@@ -36,6 +37,7 @@ pub use cdpr_core;
 pub use run::{RunOptions, run};
 pub use scenario::Scenario;
 
+use cdpr_core::math::Short;
 use thiserror::Error;
 
 /// Largest input file (scenario, robot, trajectory CSV, weights) read, in bytes: far above
@@ -109,7 +111,7 @@ pub enum SimError {
     #[error("{0}")]
     Trajectory(String),
     /// The desired trajectory leaves the wrench-closure workspace.
-    #[error("the desired trajectory leaves the wrench-closure workspace at t = {t:.3} s, pose ({:.4} m, {:.4} m, {:.4} rad)", .pose[0], .pose[1], .pose[2])]
+    #[error("the desired trajectory leaves the wrench-closure workspace at t = {t:.3} s, pose ({} m, {} m, {} rad)", Short(.pose[0]), Short(.pose[1]), Short(.pose[2]))]
     OutsideWorkspace {
         /// First time outside (s).
         t: f64,
@@ -132,7 +134,7 @@ pub enum SimError {
         source: cdpr_core::control_loop::PeriodError,
     },
     /// The plant state became NaN or infinite.
-    #[error("the simulation diverged at t = {t:.3} s (pose before: {:.4} m, {:.4} m, {:.4} rad): try a smaller `simulation.dt` or gentler gains", .pose[0], .pose[1], .pose[2])]
+    #[error("the simulation diverged at t = {t:.3} s (pose before: {} m, {} m, {} rad; the state became non-finite or left the 1 km frame bound): try a smaller `simulation.dt`, gentler gains (`controller.kp`, `controller.kd`, `controller.adaptation_gain`) or a smaller subject or disturbance wrench", Short(.pose[0]), Short(.pose[1]), Short(.pose[2]))]
     Diverged {
         /// Time (s).
         t: f64,

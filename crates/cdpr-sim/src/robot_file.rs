@@ -14,8 +14,10 @@ pub const MAX_CABLES: usize = 8;
 #[serde(deny_unknown_fields)]
 pub struct CableFile {
     /// Anchor `A_i` on the frame, base coordinates (m).
+    #[serde(deserialize_with = "crate::input::exact")]
     pub anchor: [Real; 2],
     /// Attachment `b_i` on the body, body coordinates (m).
+    #[serde(deserialize_with = "crate::input::exact")]
     pub attachment: [Real; 2],
 }
 
@@ -32,8 +34,10 @@ pub struct RobotFile {
     /// Gravity `g` along -y (m/s^2). Default 9.81.
     pub gravity: Real,
     /// Diagonal of viscous friction `F_d` (N s/m, N s/m, N m s/rad). Default [0.5, 0.5, 0.5].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub viscous_friction: [Real; 3],
     /// Coulomb friction magnitudes `F_s` (N, N, N m). Default [0, 0, 0].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub coulomb_friction: [Real; 3],
     /// Lowest tension `tau_min` (N). Default 5.
     pub tension_min: Real,
@@ -74,10 +78,7 @@ impl RobotFile {
 
     /// Parses TOML text; `source` names it in errors (unknown keys are refused, with line).
     pub fn from_toml(text: &str, source: &str) -> Result<Self, SimError> {
-        let file: Self = toml::from_str(text).map_err(|e| SimError::File {
-            path: source.to_string(),
-            message: e.to_string(),
-        })?;
+        let file: Self = crate::input::parse_toml(text, source)?;
         file.validate_count()?;
         Ok(file)
     }

@@ -62,6 +62,9 @@ pub struct SampleView<'a> {
     pub supervisor: SupervisorState,
     /// Fault tripped in this sample.
     pub tripped: Option<FaultReason>,
+    /// Tension factor of the measured pose (`cdpr_core::closure`; <= 0 outside the
+    /// wrench-closure workspace).
+    pub closure_margin: Real,
 }
 
 /// Sees a run as it goes. Every method has a do-nothing default.
@@ -378,8 +381,9 @@ fn run_with<const N: usize>(
         return Err(SimError::Config {
             field: "cycles".into(),
             message: format!(
-                "{cycles} cycles of {period} s at dt = {:e} s are {steps:.3e} control periods, more than the {:e} allowed",
-                s.dt,
+                "{cycles} cycles of {} s at dt = {} s are {steps:.3e} control periods, more than the {:e} allowed",
+                cdpr_core::math::Short(period),
+                cdpr_core::math::Short(s.dt),
                 crate::scenario::MAX_SAMPLES_PER_RUN
             ),
         });
@@ -458,6 +462,7 @@ fn run_with<const N: usize>(
             subject: &rec.subject,
             supervisor: rec.supervisor,
             tripped: rec.tripped,
+            closure_margin: rec.closure_margin,
         };
         if let Err(e) = observer.sample(&view) {
             summary.error = Some(e.to_string());

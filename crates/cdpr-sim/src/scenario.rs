@@ -7,7 +7,7 @@ use crate::subject::Subject;
 use crate::supervision::SupervisorSection;
 use crate::trajectory::{Gait, SplineTrajectory, Trajectory};
 use cdpr_core::controller::{ControlLaw, ControllerConfig, even_centres};
-use cdpr_core::math::{Real, Vector3};
+use cdpr_core::math::{Real, Short, Vector3};
 use cdpr_core::tension::TensionMethod;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -21,6 +21,10 @@ pub const MAX_SAMPLES_PER_RUN: f64 = 200_000_000.0;
 
 /// Most neurons of the network (each has 10 inputs and 3 weights).
 pub const MAX_NEURONS: usize = 1000;
+
+/// Most RK4 steps per control period: 100 already resolves dynamics 100 times faster
+/// than the control rate; more only multiplies the run time.
+pub const MAX_RK4_SUBSTEPS: u32 = 100;
 
 /// The built-in scenarios, `(name, TOML)`: the paper's three simulations (docs/scenarios.md section 7).
 pub const BUILTIN: [(&str, &str); 3] = [
@@ -120,6 +124,7 @@ pub struct TrajectorySection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub period: Option<Real>,
     /// Hip position (m), gait only. Default [0, 0.94].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub hip: [Real; 2],
     /// Thigh length `L_T` (m), gait only. Default 0.43.
     pub thigh_length: Real,
@@ -166,8 +171,10 @@ pub struct ControllerSection {
     /// Dead-zone sharpness `gamma` (1/m^3). Default 120.
     pub gamma: Real,
     /// Diagonal of `K_p` (N, N, N m). Default [50, 50, 0.2].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub kp: [Real; 3],
     /// Diagonal of `K_d` (N, N, N m). Default [150, 150, 1].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub kd: [Real; 3],
     /// `Gamma = adaptation_gain I` of eq. (12). Default 12.
     pub adaptation_gain: Real,
@@ -176,6 +183,7 @@ pub struct ControllerSection {
     /// Number of neurons `L`. Default 9.
     pub neurons: usize,
     /// Range the centres are evenly spaced in. Default [-7, 7].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub centre_range: [Real; 2],
     /// Explicit centres, one per neuron (overrides `neurons` and `centre_range`).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -369,7 +377,7 @@ fn check(field: &str, v: Real, ok: bool, expected: &str) -> Result<(), SimError>
     } else {
         Err(field_error(
             field,
-            format!("{v} is invalid: expected {expected}"),
+            format!("{} is invalid: expected {expected}", Short(v)),
         ))
     }
 }
@@ -393,10 +401,7 @@ impl Scenario {
 
     /// Parses and validates scenario TOML; `source` names it in errors.
     pub fn from_toml(text: &str, source: &str, base_dir: &Path) -> Result<Self, SimError> {
-        let mut s: Self = toml::from_str(text).map_err(|e| SimError::File {
-            path: source.to_string(),
-            message: e.to_string(),
-        })?;
+        let mut s: Self = crate::input::parse_toml(text, source)?;
         s.base_dir = base_dir.to_path_buf();
         s.validate()?;
         Ok(s)
@@ -442,15 +447,7 @@ impl Scenario {
                 "0 is invalid: expected at least 1 gait cycle",
             ));
         }
-        if self.name.trim().is_empty() || self.name.contains(['/', '\\']) {
-            return Err(field_error(
-                "name",
-                format!(
-                    "{:?} is invalid: expected a non-empty name without slashes",
-                    self.name
-                ),
-            ));
-        }
+        crate::input::check_name("name", &self.name)?;
         let t = &self.trajectory;
         if let Some(p) = t.period {
             check("trajectory.period", p, p > 0.0, "a period > 0 s")?;
@@ -478,10 +475,13 @@ impl Scenario {
         }
         let s = &self.simulation;
         check("simulation.dt", s.dt, s.dt > 0.0, "a control period > 0 s")?;
-        if s.rk4_substeps == 0 {
+        if !(1..=MAX_RK4_SUBSTEPS).contains(&s.rk4_substeps) {
             return Err(field_error(
                 "simulation.rk4_substeps",
-                "0 is invalid: expected at least 1",
+                format!(
+                    "{} is invalid: expected 1 to {MAX_RK4_SUBSTEPS}",
+                    s.rk4_substeps
+                ),
             ));
         }
         let c = &self.controller;
@@ -498,12 +498,16 @@ impl Scenario {
                 "0 is invalid: expected at least 1 neuron",
             ));
         }
-        c.config().validate().map_err(|e| {
-            field_error(
-                &format!("controller.{}", e.field),
-                format!("{} is invalid: expected {}", e.value, e.expected),
-            )
-        })?;
+        let config = c.config();
+        config
+            .validate()
+            .and_then(|()| config.check_period(s.dt))
+            .map_err(|e| {
+                field_error(
+                    &format!("controller.{}", e.field),
+                    format!("{} is invalid: expected {}", Short(e.value), e.expected),
+                )
+            })?;
         let w = &c.initial_weights;
         if w.is_empty() {
             return Err(field_error(
@@ -512,7 +516,12 @@ impl Scenario {
             ));
         }
         let sub = &self.subject;
-        check("subject.fraction", sub.fraction, true, "a finite fraction")?;
+        check(
+            "subject.fraction",
+            sub.fraction,
+            (0.0..=10.0).contains(&sub.fraction),
+            "a fraction in [0, 10] of the desired wrench",
+        )?;
         check(
             "subject.ability",
             sub.ability,
@@ -567,8 +576,9 @@ impl Scenario {
             return Err(field_error(
                 "simulation.dt",
                 format!(
-                    "{:e} s gives {per_cycle:.3e} control periods in a {period} s cycle, more than the {MAX_SAMPLES_PER_CYCLE:e} allowed: use a longer dt or a shorter trajectory.period",
-                    self.simulation.dt
+                    "{} s gives {per_cycle:.3e} control periods in a {} s cycle, more than the {MAX_SAMPLES_PER_CYCLE:e} allowed: use a longer dt or a shorter trajectory.period",
+                    Short(self.simulation.dt),
+                    Short(period)
                 ),
             ));
         }
@@ -576,8 +586,9 @@ impl Scenario {
             return Err(field_error(
                 "simulation.dt",
                 format!(
-                    "{} s is too long for a {period} s cycle (at most period / 8)",
-                    self.simulation.dt
+                    "{} s is too long for a {} s cycle (at most period / 8)",
+                    Short(self.simulation.dt),
+                    Short(period)
                 ),
             ));
         }
@@ -604,7 +615,7 @@ impl Scenario {
                 if value.fract() != 0.0 {
                     return Err(field_error(
                         key,
-                        format!("{value} is invalid: expected a whole number"),
+                        format!("{} is invalid: expected a whole number", Short(value)),
                     ));
                 }
                 toml::Value::Integer(value as i64)
@@ -615,9 +626,9 @@ impl Scenario {
             None => return Err(field_error(key, "no such key")),
         };
         table.insert(last.to_string(), new);
-        let mut s: Self = doc
-            .try_into()
-            .map_err(|e: toml::de::Error| field_error(key, e.to_string()))?;
+        let mut s: Self = doc.try_into().map_err(|e: toml::de::Error| {
+            field_error(key, e.message().trim().replace('\n', " "))
+        })?;
         s.base_dir = self.base_dir.clone();
         s.validate()?;
         Ok(s)

@@ -38,10 +38,13 @@ pub struct SupervisorSection {
     /// Ramp time to the hold (s). Default 0.05.
     pub hold_ramp_time: Real,
     /// Hold stiffness (N/m, N/m, N m/rad). Default [1000, 1000, 10].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub hold_stiffness: [Real; 3],
     /// Hold damping (N s/m, N s/m, N m s/rad). Default [150, 150, 1.5].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub hold_damping: [Real; 3],
     /// Hold integral gain (N/(m s), N/(m s), N m/(rad s)). Default [5000, 5000, 30].
+    #[serde(deserialize_with = "crate::input::exact")]
     pub hold_integral: [Real; 3],
 }
 

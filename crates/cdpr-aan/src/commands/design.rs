@@ -1,6 +1,7 @@
 //! `workspace` and `sweep`: design tools.
 
 use super::parse_triple;
+use crate::manifest::{self, Started};
 use crate::output::{OutputFolder, progress, write_atomic};
 use crate::plot::{Chart, HeatMap, Series};
 use anyhow::{Context, Result, bail};
@@ -62,6 +63,12 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         Some(p) => cdpr_sim::robot_file::RobotFile::load(p)?,
         None => robot_file(&scenario)?,
     };
+    if !(2..=1000).contains(&args.phi_samples) {
+        bail!(
+            "--phi-samples {} is invalid: expected 2 to 1000 orientations",
+            args.phi_samples
+        );
+    }
     let phis: Vec<f64> = match (&args.phi_range, args.phi) {
         (Some(r), _) => {
             let parts: Vec<&str> = r.split(',').collect();
@@ -72,14 +79,8 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
             let (Some(a), Some(b)) = (a, b) else {
                 bail!("--phi-range `{r}` must be A,B in rad, e.g. -0.6,0.6")
             };
-            if !(2..=1000).contains(&args.phi_samples) {
-                bail!(
-                    "--phi-samples {} is invalid: expected 2 to 1000 orientations",
-                    args.phi_samples
-                );
-            }
             if !(a.is_finite() && b.is_finite() && b >= a) {
-                bail!("--phi-range `{r}`: need finite A <= B and --phi-samples >= 2");
+                bail!("--phi-range `{r}` is invalid: expected finite A <= B (rad)");
             }
             (0..args.phi_samples)
                 .map(|i| a + (b - a) * i as f64 / (args.phi_samples - 1) as f64)
@@ -104,9 +105,9 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
             .unwrap_or_else(|| Wrench::new(200.0, 200.0, 1.2)),
     };
     let trajectory = scenario.trajectory()?;
+    let started = Started::now();
     let folder = OutputFolder::begin(&args.out)?;
     let staged = folder.path().to_path_buf();
-    let started = std::time::Instant::now();
     let (m, margins) = with_cables!(file.cables.len(), N => {
         let robot = file.build::<N>()?;
         let spec = MapSpec::frame(&robot, args.resolution, phis.clone(), half);
@@ -193,6 +194,16 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         "controller-feasible share of the frame: {:.1}%",
         100.0 * frac(&m.feasible_scale)
     );
+    manifest::write_robot(&staged, &file)?;
+    manifest::write_study(
+        &staged,
+        &started,
+        serde_json::Map::from_iter([
+            ("scenario".to_string(), serde_json::json!(scenario.name)),
+            ("resolution".to_string(), serde_json::json!(args.resolution)),
+            ("phis_rad".to_string(), serde_json::json!(phis)),
+        ]),
+    )?;
     folder.publish()?;
     let c = &margins.closure_margin;
     println!(
@@ -207,7 +218,7 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
     println!(
         "maps and workspace.json in {} ({:.2} s)",
         args.out.display(),
-        started.elapsed().as_secs_f64()
+        started.elapsed_s()
     );
     Ok(())
 }
@@ -305,9 +316,9 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     // validate the whole grid before running anything
     cdpr_sim::sweep::grid(&base, &params, args.compare_law)?;
     let target = out;
+    let started = Started::now();
     let folder = OutputFolder::begin(&target)?;
     let out = folder.path().to_path_buf();
-    let started = std::time::Instant::now();
     let bar = progress(size(&params, args.compare_law) as u64, "sweep");
     let points = run_sweep(&base, &params, args.compare_law, &options, &|| bar.inc(1))?;
     bar.finish_and_clear();
@@ -342,6 +353,17 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             chart.save(&out, col)?;
         }
     }
+    manifest::write_study_of(
+        &out,
+        &started,
+        &base,
+        args.cycles.unwrap_or(base.cycles),
+        options.initial_weights.as_deref(),
+        &[
+            ("params", serde_json::json!(args.params)),
+            ("compare_law", serde_json::json!(args.compare_law)),
+        ],
+    )?;
     if crate::output::interrupted() {
         drop(folder);
         bail!("interrupted: {} is unchanged", target.display());
@@ -352,7 +374,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     println!(
         "{} runs ({failed} failed) in {:.2} s; sweep.csv and plots in {}",
         points.len(),
-        started.elapsed().as_secs_f64(),
+        started.elapsed_s(),
         target.display()
     );
     Ok(())

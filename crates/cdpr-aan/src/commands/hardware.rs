@@ -2,6 +2,7 @@
 //! UDP protocol v1 of `docs/protocol.md`. The software supervisor is not a certified safety
 //! function: a real robot needs a hardware emergency stop and brakes.
 
+use crate::manifest::{self, Started};
 use crate::output::{OutputFolder, write_atomic};
 use anyhow::{Context, Result, bail};
 use cdpr_core::control_loop::ControlLoop;
@@ -283,10 +284,13 @@ fn serve_n<const N: usize>(
     args: &ServeArgs,
     robot_addr: SocketAddr,
 ) -> Result<i32> {
-    let control: ControlLoop<N> = control_loop(scenario, nominal, None)?;
+    let neurons = scenario.controller.config().neurons();
+    let w0 = cdpr_sim::run::initial_weights(scenario, neurons, 0)?;
+    let control: ControlLoop<N> = control_loop(scenario, nominal, Some(&w0))?;
     let trajectory = scenario.trajectory()?;
     let period = trajectory.period();
     let dt = scenario.simulation.dt;
+    let started = Started::now();
     let folder = OutputFolder::begin(&args.out)?;
     let staging = folder.path().to_path_buf();
     let mut log = SessionLog::create(&staging.join("session.mcap"))?;
@@ -406,6 +410,14 @@ fn serve_n<const N: usize>(
     write_atomic(
         &staging.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
+    )?;
+    manifest::write_study_of(
+        &staging,
+        &started,
+        scenario,
+        cycles,
+        Some(&w0),
+        &[("robot_address", serde_json::json!(robot_addr.to_string()))],
     )?;
     folder.publish()?;
     let state = outcome.control.state();

@@ -1,5 +1,6 @@
 //! `robustness`: what the controller rides through and what the supervisor catches.
 
+use crate::manifest::{self, Started};
 use crate::output::{OutputFolder, progress, write_atomic};
 use crate::plot::Chart;
 use anyhow::{Result, bail};
@@ -70,8 +71,6 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
         .clone()
         .unwrap_or_else(|| crate::default_out(&format!("robustness-{}", base.name)));
     let target = out;
-    let folder = OutputFolder::begin(&target)?;
-    let out = folder.path().to_path_buf();
     let w0 = initial_weights(&base, base.controller.config().neurons(), 0)?;
     let options = RunOptions {
         cycles: args.cycles,
@@ -79,16 +78,30 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
     };
     let mut cases: Vec<FaultCase> = catalogue(&base, args.fault_time, file.cables.len());
     cases.extend(monte_carlo(&base, args.trials, args.seed));
-    let started = std::time::Instant::now();
+    let started = Started::now();
+    let folder = OutputFolder::begin(&target)?;
+    let out = folder.path().to_path_buf();
     let bar = progress(cases.len() as u64, "robustness");
     let bound = base.supervisor.max_position_error;
     let rows = evaluate(&cases, &options, limits, bound, &|| bar.inc(1));
     bar.finish_and_clear();
-    let elapsed = started.elapsed().as_secs_f64();
+    let elapsed = started.elapsed_s();
     write_atomic(&out.join("robustness.csv"), csv(&rows).as_bytes())?;
     plots(&out, &rows)?;
     let md = markdown(&base, &args, &rows, elapsed);
     write_atomic(&out.join("robustness.md"), md.as_bytes())?;
+    manifest::write_study_of(
+        &out,
+        &started,
+        &base,
+        args.cycles.unwrap_or(base.cycles),
+        options.initial_weights.as_deref(),
+        &[
+            ("trials", serde_json::json!(args.trials)),
+            ("seed", serde_json::json!(args.seed)),
+            ("fault_time_s", serde_json::json!(args.fault_time)),
+        ],
+    )?;
     if crate::output::interrupted() {
         drop(folder);
         bail!("interrupted: {} is unchanged", target.display());

@@ -1,7 +1,9 @@
 //! `scenario`, `simulate`, `reproduce`.
 
 use crate::figures;
-use crate::output::{OutputFolder, Recorder, ensure_dir, progress, write_atomic};
+use crate::manifest::{self, Started};
+use crate::output::{OutputFolder, ensure_dir, progress, write_atomic};
+use crate::record::{RecordOptions, Recorder};
 use crate::report;
 use anyhow::{Context, Result, bail};
 use cdpr_core::math::Wrench;
@@ -36,9 +38,16 @@ pub struct SimulateArgs {
     /// Number of gait cycles instead of the scenario's.
     #[arg(long, value_name = "N")]
     cycles: Option<u32>,
-    /// Write only summary.json and weights.csv (no time series, no figures).
+    /// Write only summary.json, weights.csv and what re-makes them (no time series, no figures).
     #[arg(long)]
     summary_only: bool,
+    /// Write every K-th control period to the time series (figures and metrics still use
+    /// every period).
+    #[arg(long, value_name = "K", default_value_t = 1)]
+    record_every: u64,
+    /// Write the time series gzip-compressed, as timeseries.csv.gz (pandas reads it as is).
+    #[arg(long)]
+    compress: bool,
     /// Run each scenario once per fault seed in A:B (inclusive), e.g. 1:100, named <name>-seed<k>.
     #[arg(long, value_name = "A:B")]
     seeds: Option<String>,
@@ -98,13 +107,16 @@ pub fn simulate_one(
     scenario: &Scenario,
     dir: &Path,
     options: &RunOptions,
-    summary_only: bool,
+    record: &RecordOptions,
     bar: ProgressBar,
 ) -> Result<(RunSummary, Recorder)> {
-    // every check before any file is touched
-    cdpr_sim::run::preflight(scenario).with_context(|| format!("scenario `{}`", scenario.name))?;
+    // every check before any file is touched, and the initial weights resolved once
+    let context = || format!("scenario `{}`", scenario.name);
+    cdpr_sim::run::preflight(scenario).with_context(context)?;
+    let options = resolved_weights(scenario, options).with_context(context)?;
+    let started = Started::now();
     let folder = OutputFolder::begin(dir)?;
-    let result = simulate_into(scenario, folder.path(), options, summary_only, bar);
+    let result = simulate_into(scenario, folder.path(), &options, record, &started, bar);
     if crate::output::interrupted() {
         drop(folder);
         bail!("interrupted: {} is unchanged", dir.display());
@@ -122,15 +134,33 @@ pub fn simulate_one(
     Ok((summary, rec))
 }
 
-/// Runs one scenario and writes its files into the existing folder `dir`.
+/// `options` with the initial weights resolved (a file read, or another scenario run), so a
+/// batch resolves them once and the folder can store them.
+fn resolved_weights(scenario: &Scenario, options: &RunOptions) -> Result<RunOptions> {
+    if options.initial_weights.is_some() {
+        return Ok(options.clone());
+    }
+    let neurons = scenario.controller.config().neurons();
+    Ok(RunOptions {
+        cycles: options.cycles,
+        initial_weights: Some(cdpr_sim::run::initial_weights(scenario, neurons, 0)?),
+    })
+}
+
+/// Runs one scenario and writes its files into the existing folder `dir`: the time series
+/// and figures as `record` says, `summary.json`, `weights.csv`, and what re-makes them
+/// (`scenario.toml`, `robot.toml`, `manifest.json`).
 fn simulate_into(
     scenario: &Scenario,
     dir: &Path,
     options: &RunOptions,
-    summary_only: bool,
+    record: &RecordOptions,
+    started: &Started,
     bar: ProgressBar,
 ) -> Result<(RunSummary, Recorder)> {
-    let mut rec = Recorder::new(if summary_only { None } else { Some(dir) }, bar)?;
+    let cycles = options.cycles.unwrap_or(scenario.cycles);
+    manifest::write_scenario(dir, scenario, cycles, options.initial_weights.as_deref())?;
+    let mut rec = Recorder::new(dir, *record, bar)?;
     let summary = run(scenario, options, &mut rec)
         .with_context(|| format!("scenario `{}`", scenario.name))?;
     rec.finish()?;
@@ -142,9 +172,10 @@ fn simulate_into(
         &dir.join("weights.csv"),
         weights::to_csv(&summary.final_weights).as_bytes(),
     )?;
-    if !summary_only && !rec.last_cycle.is_empty() {
+    if record.figures && !rec.last_cycle.is_empty() {
         figures::run_figures(dir, &scenario.name, &rec)?;
     }
+    manifest::write_run(dir, started, scenario, record, summary.cables)?;
     Ok((summary, rec))
 }
 
@@ -178,28 +209,45 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     if args.cycles == Some(0) {
         bail!("--cycles 0 is invalid: expected at least 1 gait cycle");
     }
-    let mut runs: Vec<Scenario> = Vec::new();
+    if args.record_every == 0 {
+        bail!("--record-every 0 is invalid: expected 1 (every period) or more");
+    }
+    let record = if args.summary_only {
+        RecordOptions::SUMMARY_ONLY
+    } else {
+        RecordOptions {
+            timeseries: true,
+            figures: true,
+            every: args.record_every,
+            compress: args.compress,
+        }
+    };
+    let seeds = args.seeds.as_deref().map(parse_seeds).transpose()?;
+    let plain = RunOptions {
+        cycles: args.cycles,
+        initial_weights: None,
+    };
+    // every scenario checked, and its initial weights resolved once for all its seeds
+    let mut runs: Vec<(Scenario, RunOptions)> = Vec::new();
     for name in &args.scenarios {
         let s = Scenario::resolve(name)?;
-        cdpr_sim::run::preflight(&s).with_context(|| format!("scenario `{}`", s.name))?;
-        match &args.seeds {
-            None => runs.push(s),
+        let context = || format!("scenario `{}`", s.name);
+        cdpr_sim::run::preflight(&s).with_context(context)?;
+        let options = resolved_weights(&s, &plain).with_context(context)?;
+        match &seeds {
+            None => runs.push((s, options)),
             Some(range) => {
-                for seed in parse_seeds(range)? {
+                for seed in range.clone() {
                     let mut r = s.clone();
                     r.faults.seed = seed;
                     r.name = format!("{}-seed{seed}", s.name);
-                    runs.push(r);
+                    runs.push((r, options.clone()));
                 }
             }
         }
     }
-    let options = RunOptions {
-        cycles: args.cycles,
-        initial_weights: None,
-    };
     let mut names = std::collections::BTreeSet::new();
-    for r in &runs {
+    for (r, _) in &runs {
         if !names.insert(r.name.as_str()) {
             bail!(
                 "two scenarios of this batch are named `{}`: they would write the same folder (give one another `name`)",
@@ -207,8 +255,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             );
         }
     }
-    if runs.len() == 1 {
-        let s = &runs[0];
+    if let [(s, options)] = runs.as_slice() {
         let dir = args
             .out
             .clone()
@@ -216,13 +263,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         let total = (options.cycles.unwrap_or(s.cycles) as f64 * s.trajectory()?.period()
             / s.simulation.dt)
             .round() as u64;
-        let (summary, _) = simulate_one(
-            s,
-            &dir,
-            &options,
-            args.summary_only,
-            progress(total, "simulate"),
-        )?;
+        let (summary, _) = simulate_one(s, &dir, options, &record, progress(total, "simulate"))?;
         print_summary(&summary, &dir);
         return Ok(());
     }
@@ -233,12 +274,12 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     let bar = progress(runs.len() as u64, "batch");
     let results: Vec<Result<RunSummary>> = pool.install(|| {
         runs.par_iter()
-            .map(|s| {
+            .map(|(s, options)| {
                 let r = simulate_one(
                     s,
                     &base.join(&s.name),
-                    &options,
-                    args.summary_only,
+                    options,
+                    &record,
                     ProgressBar::hidden(),
                 )
                 .map(|(s, _)| s);
@@ -249,7 +290,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let mut failed = 0;
-    for (s, r) in runs.iter().zip(&results) {
+    for ((s, _), r) in runs.iter().zip(&results) {
         match r {
             Ok(sum) => {
                 let last = sum.last_cycle().cloned().unwrap_or_default();
@@ -328,13 +369,13 @@ pub const PAPER_RATIO: f64 = 3.3;
 /// `cdpr-aan reproduce`.
 pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     let target = &args.out;
-    let folder = OutputFolder::begin(target)?;
-    let out = &folder.path().to_path_buf();
-    let started = std::time::Instant::now();
     let scenarios: Vec<Scenario> = ["sim1", "sim2", "sim3"]
         .iter()
         .map(|n| Scenario::resolve(n))
         .collect::<Result<_, _>>()?;
+    let started = Started::now();
+    let folder = OutputFolder::begin(target)?;
+    let out = &folder.path().to_path_buf();
     let steps = |s: &Scenario| (s.cycles as f64 * 3.0 / s.simulation.dt) as u64;
     for name in ["sim1", "sim2", "sim3"] {
         ensure_dir(&out.join(name))?;
@@ -342,8 +383,9 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     let (s1, rec1) = simulate_into(
         &scenarios[0],
         &out.join("sim1"),
-        &RunOptions::default(),
-        false,
+        &resolved_weights(&scenarios[0], &RunOptions::default())?,
+        &RecordOptions::FULL,
+        &started,
         progress(steps(&scenarios[0]), "sim1"),
     )?;
     let w: Vec<Wrench> = s1.final_weights.clone();
@@ -357,7 +399,8 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
                 &scenarios[1],
                 &out.join("sim2"),
                 &from_sim1,
-                false,
+                &RecordOptions::FULL,
+                &started,
                 ProgressBar::hidden(),
             )
         },
@@ -366,7 +409,8 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
                 &scenarios[2],
                 &out.join("sim3"),
                 &from_sim1,
-                false,
+                &RecordOptions::FULL,
+                &started,
                 ProgressBar::hidden(),
             )
         },
@@ -408,6 +452,14 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
         &out.join("report.md"),
         report::render(&rep, &extra).as_bytes(),
     )?;
+    manifest::write_study(
+        out,
+        &started,
+        serde_json::Map::from_iter([(
+            "runs".to_string(),
+            serde_json::json!(["sim1", "sim2", "sim3"]),
+        )]),
+    )?;
     if crate::output::interrupted() {
         drop(folder);
         bail!("interrupted: {} is unchanged", target.display());
@@ -417,7 +469,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     println!(
         "report, figures and data in {} ({:.1} s)",
         target.display(),
-        started.elapsed().as_secs_f64()
+        started.elapsed_s()
     );
     Ok(())
 }

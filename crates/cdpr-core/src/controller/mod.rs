@@ -171,6 +171,31 @@ impl ControllerConfig {
         Ok(())
     }
 
+    /// The rules that tie the gains to the control period `dt` (s), checked by whoever
+    /// knows `dt`:
+    /// - `rho * adaptation_gain * dt < 2`: the forgetting term of eq. (12) integrated by
+    ///   explicit Euler multiplies `W` by `1 - rho Gamma dt` each period, which must stay in
+    ///   (-1, 1) or the weights oscillate with growing amplitude;
+    /// - `eta * dt <= 1`: `r = e_dot + eta e` asks the error to decay at rate `eta`; faster
+    ///   than one period is meaningless in discrete time, and a huge `eta` overflows `r`.
+    pub fn check_period(&self, dt: Real) -> Result<(), ConfigError> {
+        if !(self.rho * self.adaptation_gain * dt < 2.0) {
+            return Err(ConfigError {
+                field: "rho",
+                value: self.rho,
+                expected: "rho * adaptation_gain * dt < 2 (stable explicit Euler for eq. (12))",
+            });
+        }
+        if !(self.eta * dt <= 1.0) {
+            return Err(ConfigError {
+                field: "eta",
+                value: self.eta,
+                expected: "eta * dt <= 1 (an error decay rate the control period can realise)",
+            });
+        }
+        Ok(())
+    }
+
     /// Number of neurons `L`.
     pub fn neurons(&self) -> usize {
         self.centres.len()
@@ -190,7 +215,7 @@ pub fn even_centres(count: usize, lo: Real, hi: Real) -> Vec<Real> {
 
 /// A configuration field with a bad value.
 #[derive(Clone, Debug, Error, PartialEq)]
-#[error("controller field `{field}` = {value} is invalid: expected {expected}")]
+#[error("controller field `{field}` = {} is invalid: expected {expected}", crate::math::Short(*.value))]
 pub struct ConfigError {
     /// The field's name.
     pub field: &'static str,
@@ -518,6 +543,25 @@ impl Controller {
 
     fn clip_weights(&mut self) {
         let norm = self.network.weight_norm();
+        if norm == Real::INFINITY {
+            // finite weights whose squares overflow (restored from 1e200): divide by the
+            // largest magnitude first, so the projection scales them to W_max, not to 0
+            let big = self
+                .network
+                .weights
+                .iter()
+                .flat_map(|w| w.iter())
+                .fold(0.0, |m: Real, v| m.max(v.abs()));
+            for w in &mut self.network.weights {
+                *w /= big;
+            }
+            // the true norm is far above W_max: project onto the sphere
+            let k = self.config.w_max / self.network.weight_norm();
+            for w in &mut self.network.weights {
+                *w *= k;
+            }
+            return;
+        }
         if norm > self.config.w_max {
             let k = self.config.w_max / norm;
             for w in &mut self.network.weights {

@@ -325,3 +325,43 @@ fn overflowing_update_leaves_state_bit_for_bit() {
     );
     assert_eq!(out, last, "output untouched on error");
 }
+
+#[test]
+fn huge_initial_weights_are_scaled_to_w_max_not_zeroed() {
+    // |W|_F of 27 weights of 1e200 overflows; the projection must still keep their direction
+    let config = ControllerConfig::paper();
+    let mut c = Controller::new(config.clone()).expect("paper config");
+    let neurons = config.neurons();
+    let big = vec![Wrench::new(1e200, -1e200, 2e200); neurons];
+    c.restore(&ControllerState {
+        weights: big,
+        previous_error_rate: None,
+        filtered_error_accel: Default::default(),
+    })
+    .expect("finite weights restore");
+    let norm = c.weight_norm();
+    assert!(
+        (norm - config.w_max).abs() < 1e-9 * config.w_max,
+        "|W| = {norm}"
+    );
+    let w = c.network().weights()[0];
+    assert!(
+        (w[2] / w[0] - 2.0).abs() < 1e-12 && w[1] < 0.0,
+        "direction kept: {w:?}"
+    );
+}
+
+#[test]
+fn gains_the_control_period_cannot_realise_are_refused() {
+    // explicit Euler of the forgetting term is unstable when rho * Gamma * dt >= 2
+    let mut config = ControllerConfig::paper();
+    assert!(config.check_period(1e-3).is_ok());
+    config.rho = 2.0 / (config.adaptation_gain * 1e-3);
+    let e = config.check_period(1e-3).expect_err("rho Gamma dt = 2");
+    assert_eq!(e.field, "rho");
+    config.rho = 1e-4;
+    config.eta = 1e308;
+    let e = config.check_period(1e-3).expect_err("eta dt > 1");
+    assert_eq!(e.field, "eta");
+    assert!(e.to_string().contains("1e308"), "{e}");
+}

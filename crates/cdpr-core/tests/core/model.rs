@@ -368,3 +368,27 @@ fn tension_factor_of_four_cables_is_the_null_vector_ratio() {
     let four = tension_factor(&six_kin, failed).unwrap();
     assert!((four - n.min() / n.max()).abs() < 1e-12, "{four}");
 }
+
+#[test]
+fn short_numbers_stay_short_and_exact_enough() {
+    use cdpr_core::math::Short;
+    // messages quote values users typed: never 300 digits, and a plain value unchanged
+    let cases = [
+        (0.001, "0.001"),
+        (400.0, "400"),
+        (1e-300, "1e-300"),
+        (1e-9, "1e-9"),
+        (0.0, "0"),
+        (1e308, "1e308"),
+        (4294967296.0, "4294967296"),
+        (1e300 * 3.0, "3e300"),
+        (-0.30000000000000004, "-0.3"),
+        (0.21734567891234, "0.217346"),
+        (1.234567891234e-7, "1.2346e-7"),
+        (Real::NAN, "NaN"),
+        (Real::INFINITY, "inf"),
+    ];
+    for (x, text) in cases {
+        assert_eq!(Short(x).to_string(), text, "{x:e}");
+    }
+}

@@ -292,6 +292,70 @@ proptest! {
     }
 }
 
+/// Every numeric key of a scenario (dotted), from its TOML form.
+fn numeric_keys(table: &toml::Table, prefix: &str, out: &mut Vec<String>) {
+    for (k, v) in table {
+        let key = format!("{prefix}{k}");
+        match v {
+            toml::Value::Float(_) | toml::Value::Integer(_) => out.push(key),
+            toml::Value::Table(t) => numeric_keys(t, &format!("{key}."), out),
+            _ => {}
+        }
+    }
+}
+
+/// A value from anywhere in f64: zero, small whole numbers, or sign x mantissa x 10^e for
+/// e in -310..310 (so also subnormals and infinities).
+fn any_magnitude() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(0.0),
+        (0u32..12).prop_map(f64::from),
+        (-310i32..310, any::<bool>(), 1.0f64..10.0).prop_map(|(e, negative, m)| {
+            let v = m * 10f64.powi(e);
+            if negative { -v } else { v }
+        }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// A random value in a random numeric key of sim1 is refused with a one-line message
+    /// naming a key, or the run completes with finite metrics (or stops with a reason).
+    /// Nothing panics, hangs or reports NaN as a result.
+    #[test]
+    fn random_scenario_values_are_refused_or_run_finite(pick in any::<prop::sample::Index>(), value in any_magnitude()) {
+        let base = Scenario::builtin("sim1").unwrap();
+        let mut keys = Vec::new();
+        numeric_keys(&toml::Table::try_from(&base).unwrap(), "", &mut keys);
+        keys.retain(|k| k != "cycles");
+        let key = pick.get(&keys);
+        let scenario = base.with_value(key, value).and_then(|s| {
+            cdpr_sim::run::preflight(&s)?;
+            Ok(s)
+        });
+        match scenario {
+            Err(e) => {
+                let text = e.to_string();
+                prop_assert!(!text.is_empty() && !text.contains('\n'), "{key} = {value:e}: {text:?}");
+                prop_assert!(text.len() < 400, "{key} = {value:e}: {text}");
+            }
+            Ok(s) => {
+                let r = run(&s, &RunOptions { cycles: Some(1), initial_weights: None }, &mut ());
+                let r = r.map_err(|e| TestCaseError::fail(format!("{key} = {value:e}: {e}")))?;
+                if r.complete {
+                    let c = r.last_cycle().unwrap();
+                    for (name, v) in [("effort", c.effort_integral), ("rms", c.rms_position_error_m), ("max tension", c.max_tension_n), ("|W|", c.final_w_hat_norm)] {
+                        prop_assert!(v.is_finite(), "{key} = {value:e}: {name} = {v}");
+                    }
+                } else {
+                    prop_assert!(r.error.is_some(), "{key} = {value:e}: stopped without a reason");
+                }
+            }
+        }
+    }
+}
+
 /// Finding of the robustness study: velocity noise of 5 mm/s, amplified 1000 times by the
 /// backward difference that makes e_ddot, stops the network learning gravity in sim1 (the
 /// limb stays about 0.2 m low); a 5 ms low-pass on e_ddot (`accel_filter_time`) restores it.

@@ -1,0 +1,399 @@
+//! The time series of a run: `timeseries.csv` (or `.csv.gz`) written while the run goes,
+//! with its schema defined once ([`columns`]) for the header, `manifest.json` and the docs;
+//! and the samples the figures need, decimated so memory is bounded whatever the run's length.
+
+use cdpr_sim::SimError;
+use cdpr_sim::metrics::CycleMetrics;
+use cdpr_sim::robot_file::MAX_CABLES;
+use cdpr_sim::run::{Observer, RunInfo, SampleView};
+use indicatif::ProgressBar;
+use serde::Serialize;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+/// Version of the time-series schema, in `manifest.json`. 2: v0.2 (cycle, error components,
+/// commanded and applied tensions, saturation, closure margin).
+pub const TIMESERIES_FORMAT: u32 = 2;
+
+/// Most samples of one cycle kept for the figures: longer cycles are decimated to this.
+pub const MAX_FIGURE_SAMPLES: usize = 20_000;
+
+/// Samples of the whole run kept for the whole-run figures.
+const RUN_FIGURE_SAMPLES: u64 = 4000;
+
+/// One column of `timeseries.csv`.
+#[derive(Clone, Debug, Serialize)]
+pub struct Column {
+    /// Header name.
+    pub name: String,
+    /// SI unit (`1` for a pure number, `-` for text).
+    pub unit: &'static str,
+    /// What it holds.
+    pub description: String,
+}
+
+/// The columns before the tensions: `(name, unit, description)`.
+const LEADING: [(&str, &str, &str); 20] = [
+    ("cycle", "1", "gait cycle, from 1"),
+    ("t", "s", "time at the start of the control period"),
+    ("x", "m", "true pose q of the simulated body: x"),
+    ("y", "m", "pose q: y"),
+    ("phi", "rad", "pose q: orientation"),
+    ("x_d", "m", "desired pose q_d: x"),
+    ("y_d", "m", "desired pose: y"),
+    ("phi_d", "rad", "desired pose: orientation"),
+    ("e_x", "m", "tracking error e = q - q_d: x"),
+    ("e_y", "m", "tracking error: y"),
+    ("e_phi", "rad", "tracking error: orientation"),
+    (
+        "e_norm",
+        "mixed (m, rad)",
+        "|e|, Euclidean norm over x, y, phi",
+    ),
+    (
+        "r_norm",
+        "mixed (m/s, rad/s)",
+        "|r|, r = e_dot + eta e (eq. (10))",
+    ),
+    ("tau0_x", "N", "commanded wrench tau0: f_x"),
+    ("tau0_y", "N", "commanded wrench: f_y"),
+    ("tau0_phi", "N m", "commanded wrench: m_z"),
+    ("fhat_x", "N", "network output f_hat: x"),
+    ("fhat_y", "N", "network output: y"),
+    ("fhat_phi", "N m", "network output: phi"),
+    ("w_hat_norm", "1", "|W|_F, Frobenius norm of the weights"),
+];
+
+/// The columns after the tensions.
+const TRAILING: [(&str, &str, &str); 6] = [
+    ("subject_x", "N", "subject's wrench tau_s: f_x"),
+    ("subject_y", "N", "subject's wrench: f_y"),
+    ("subject_phi", "N m", "subject's wrench: m_z"),
+    (
+        "saturated",
+        "1",
+        "1 when a commanded tension was clipped at tau_max, else 0",
+    ),
+    (
+        "closure_margin",
+        "1",
+        "tension factor of the pose (<= 0: outside the wrench-closure workspace)",
+    ),
+    (
+        "supervisor",
+        "-",
+        "supervisor state: ready, running, degraded, holding (disabled without one)",
+    ),
+];
+
+/// The columns of `timeseries.csv` for a robot with `cables` cables, in order: [`LEADING`],
+/// `tension_cmd_i` and then `tension_applied_i` for each cable (N), [`TRAILING`].
+pub fn columns(cables: usize) -> Vec<Column> {
+    let fixed = |&(name, unit, description): &(&str, &'static str, &str)| Column {
+        name: name.to_string(),
+        unit,
+        description: description.to_string(),
+    };
+    let tension = |kind: &'static str, what: &'static str| {
+        (1..=cables).map(move |i| Column {
+            name: format!("tension_{kind}_{i}"),
+            unit: "N",
+            description: format!("tension {what} cable {i}"),
+        })
+    };
+    LEADING
+        .iter()
+        .map(fixed)
+        .chain(tension("cmd", "commanded to"))
+        .chain(tension("applied", "applied by (motor limits, breaks)"))
+        .chain(TRAILING.iter().map(fixed))
+        .collect()
+}
+
+/// How a run records its time series.
+#[derive(Clone, Copy, Debug)]
+pub struct RecordOptions {
+    /// Write the time series (false: `--summary-only`).
+    pub timeseries: bool,
+    /// Keep samples for the figures (false: `--summary-only`).
+    pub figures: bool,
+    /// Write every K-th sample (`--record-every K`, K >= 1); figures and metrics still see
+    /// every sample.
+    pub every: u64,
+    /// Write `timeseries.csv.gz` (`--compress`).
+    pub compress: bool,
+}
+
+impl RecordOptions {
+    /// Only the summary: no time series, no figure samples.
+    pub const SUMMARY_ONLY: Self = Self {
+        timeseries: false,
+        figures: false,
+        every: 1,
+        compress: false,
+    };
+
+    /// Everything, every sample, uncompressed.
+    pub const FULL: Self = Self {
+        timeseries: true,
+        figures: true,
+        every: 1,
+        compress: false,
+    };
+
+    /// The time-series file name these options write.
+    pub fn file_name(&self) -> &'static str {
+        if self.compress {
+            "timeseries.csv.gz"
+        } else {
+            "timeseries.csv"
+        }
+    }
+}
+
+/// One sample kept for figures.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Kept {
+    /// Time (s).
+    pub t: f64,
+    /// True pose.
+    pub pose: [f64; 3],
+    /// Desired pose.
+    pub desired: [f64; 3],
+    /// `|e|`.
+    pub e_norm: f64,
+    /// `|r|`.
+    pub r_norm: f64,
+    /// `|tau0|` (N).
+    pub tau0_norm: f64,
+    /// Commanded tensions (N).
+    pub tensions: [f64; MAX_CABLES],
+    /// Number of cables in `tensions`.
+    pub cables: usize,
+    /// `f_hat` (N, N, N m).
+    pub f_hat: [f64; 3],
+    /// `|W|_F`.
+    pub w_norm: f64,
+}
+
+enum Sink {
+    Plain(BufWriter<File>),
+    Gzip(flate2::write::GzEncoder<BufWriter<File>>),
+}
+
+impl Sink {
+    fn writer(&mut self) -> &mut dyn Write {
+        match self {
+            Sink::Plain(w) => w,
+            Sink::Gzip(w) => w,
+        }
+    }
+
+    fn finish(self) -> std::io::Result<()> {
+        match self {
+            Sink::Plain(mut w) => w.flush(),
+            Sink::Gzip(w) => w.finish()?.flush(),
+        }
+    }
+}
+
+/// Records a run: the time series as it goes, and for the figures the last two cycles and
+/// the whole run, each decimated to a fixed number of samples (memory is bounded by
+/// [`MAX_FIGURE_SAMPLES`], not by the run's length).
+pub struct Recorder {
+    sink: Option<Sink>,
+    path: PathBuf,
+    options: RecordOptions,
+    /// Samples of the cycle in progress (at the end: the last cycle).
+    pub last_cycle: Vec<Kept>,
+    /// The previous complete cycle (in case the last is partial).
+    pub previous_cycle: Vec<Kept>,
+    /// Every `stride`-th sample of the whole run.
+    pub decimated: Vec<Kept>,
+    run_stride: u64,
+    cycle_stride: u64,
+    count: u64,
+    in_cycle: u64,
+    current_cycle: u32,
+    bar: ProgressBar,
+}
+
+impl Recorder {
+    /// A recorder writing into `dir` as `options` say.
+    pub fn new(dir: &Path, options: RecordOptions, bar: ProgressBar) -> anyhow::Result<Self> {
+        use anyhow::Context;
+        let path = dir.join(options.file_name());
+        let sink = if options.timeseries {
+            let file = BufWriter::with_capacity(
+                1 << 16,
+                File::create(&path).with_context(|| format!("cannot create {}", path.display()))?,
+            );
+            Some(if options.compress {
+                Sink::Gzip(flate2::write::GzEncoder::new(
+                    file,
+                    flate2::Compression::fast(),
+                ))
+            } else {
+                Sink::Plain(file)
+            })
+        } else {
+            None
+        };
+        Ok(Self {
+            sink,
+            path,
+            options: RecordOptions {
+                every: options.every.max(1),
+                ..options
+            },
+            last_cycle: Vec::new(),
+            previous_cycle: Vec::new(),
+            decimated: Vec::new(),
+            run_stride: 1,
+            cycle_stride: 1,
+            count: 0,
+            in_cycle: 0,
+            current_cycle: 1,
+            bar,
+        })
+    }
+
+    /// Completes the time-series file and finishes the progress bar.
+    pub fn finish(&mut self) -> anyhow::Result<()> {
+        self.bar.finish_and_clear();
+        if let Some(sink) = self.sink.take() {
+            sink.finish()
+                .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", self.path.display()))?;
+        }
+        Ok(())
+    }
+
+    /// The last complete cycle if the last one is short, else the last.
+    pub fn figure_cycle(&self) -> &[Kept] {
+        if self.last_cycle.len() * 2 < self.previous_cycle.len() {
+            &self.previous_cycle
+        } else {
+            &self.last_cycle
+        }
+    }
+
+    fn io(&self, e: std::io::Error) -> SimError {
+        SimError::Output(format!("cannot write {}: {e}", self.path.display()))
+    }
+}
+
+fn write_row(w: &mut dyn Write, s: &SampleView<'_>) -> std::io::Result<()> {
+    let c = s.control;
+    let (p, d) = (s.state.pose, s.desired.pose);
+    let e = p - d;
+    // `{}` of an f64 is its shortest round-trip form
+    write!(
+        w,
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        s.cycle,
+        s.t,
+        p.x,
+        p.y,
+        p.z,
+        d.x,
+        d.y,
+        d.z,
+        e.x,
+        e.y,
+        e.z,
+        e.norm(),
+        c.filtered_error.norm(),
+        c.tau0.x,
+        c.tau0.y,
+        c.tau0.z,
+        c.f_hat.x,
+        c.f_hat.y,
+        c.f_hat.z,
+        c.weight_norm
+    )?;
+    for t in s.tensions.iter().chain(s.applied) {
+        write!(w, ",{t}")?;
+    }
+    writeln!(
+        w,
+        ",{},{},{},{},{},{}",
+        s.subject.x,
+        s.subject.y,
+        s.subject.z,
+        u8::from(s.saturated),
+        s.closure_margin,
+        s.supervisor.name()
+    )
+}
+
+impl Observer for Recorder {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), SimError> {
+        self.run_stride = (info.total_steps / RUN_FIGURE_SAMPLES).max(1);
+        let per_cycle = (info.period / info.dt).round() as u64 + 1;
+        self.cycle_stride = per_cycle.div_ceil(MAX_FIGURE_SAMPLES as u64).max(1);
+        self.bar.set_length(info.total_steps);
+        self.bar.set_message(info.name.clone());
+        if self.options.figures {
+            let kept = (per_cycle / self.cycle_stride + 1) as usize;
+            self.last_cycle.reserve(kept);
+            self.previous_cycle.reserve(kept);
+        }
+        if let Some(sink) = self.sink.as_mut() {
+            let header: Vec<String> = columns(info.cables).into_iter().map(|c| c.name).collect();
+            let result = writeln!(sink.writer(), "{}", header.join(","));
+            result.map_err(|e| self.io(e))?;
+        }
+        Ok(())
+    }
+
+    fn sample(&mut self, s: &SampleView<'_>) -> Result<(), SimError> {
+        if crate::output::interrupted() {
+            return Err(SimError::Output("interrupted (Ctrl-C)".into()));
+        }
+        if let Some(sink) = self.sink.as_mut()
+            && self.count % self.options.every == 0
+        {
+            let result = write_row(sink.writer(), s);
+            result.map_err(|e| self.io(e))?;
+        }
+        if s.cycle != self.current_cycle {
+            self.current_cycle = s.cycle;
+            self.in_cycle = 0;
+            std::mem::swap(&mut self.previous_cycle, &mut self.last_cycle);
+            self.last_cycle.clear();
+        }
+        let keep_cycle = self.options.figures && self.in_cycle % self.cycle_stride == 0;
+        let keep_run = self.options.figures && self.count % self.run_stride == 0;
+        if keep_cycle || keep_run {
+            let c = s.control;
+            let (p, d) = (s.state.pose, s.desired.pose);
+            let kept = Kept {
+                t: s.t,
+                pose: p.into(),
+                desired: d.into(),
+                e_norm: (p - d).norm(),
+                r_norm: c.filtered_error.norm(),
+                tau0_norm: c.tau0.norm(),
+                tensions: core::array::from_fn(|i| s.tensions.get(i).copied().unwrap_or(f64::NAN)),
+                cables: s.tensions.len(),
+                f_hat: c.f_hat.into(),
+                w_norm: c.weight_norm,
+            };
+            if keep_run {
+                self.decimated.push(kept);
+            }
+            if keep_cycle {
+                self.last_cycle.push(kept);
+            }
+        }
+        self.count += 1;
+        self.in_cycle += 1;
+        if self.count % 1000 == 0 {
+            self.bar.set_position(self.count);
+        }
+        Ok(())
+    }
+
+    fn cycle_done(&mut self, _m: &CycleMetrics) {}
+}
