@@ -26,18 +26,51 @@ trait Figure {
         DB::ErrorType: 'static;
 }
 
-/// Writes `<stem>.png` and `<stem>.svg` of `figure` in `dir`.
+/// A drawing error as one sentence: the OS or encoder reason of a backend failure (a full
+/// disk says so), not Rust's debug text. The caller names the file.
+fn drawing_error<E: std::error::Error + Send + Sync>(e: DrawingAreaErrorKind<E>) -> anyhow::Error {
+    use plotters::prelude::DrawingAreaErrorKind as Area;
+    use plotters_backend::DrawingErrorKind as Backend;
+    match e {
+        Area::BackendError(Backend::DrawingError(inner)) => anyhow!("{inner}"),
+        Area::BackendError(Backend::FontError(font)) => anyhow!("font error: {font}"),
+        other => anyhow!("{other}"),
+    }
+}
+
+/// Writes `<stem>.png` and `<stem>.svg` of `figure` in `dir`. Both are drawn in memory and
+/// written with one call each, so a failure (a full disk) is reported with the file and the
+/// OS reason.
 fn save_figure(figure: &impl Figure, dir: &Path, stem: &str) -> Result<()> {
     register_font();
     let png = dir.join(format!("{stem}.png"));
     let svg = dir.join(format!("{stem}.svg"));
-    let size = figure.size();
+    let (w, h) = figure.size();
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
     figure
-        .draw(BitMapBackend::new(&png, size).into_drawing_area())
-        .with_context(|| format!("drawing {}", png.display()))?;
+        .draw(BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area())
+        .with_context(|| format!("cannot draw the figure {}", png.display()))?;
+    let mut encoded = Vec::new();
+    {
+        let mut encoder = ::png::Encoder::new(&mut encoded, w, h);
+        encoder.set_color(::png::ColorType::Rgb);
+        encoder.set_depth(::png::BitDepth::Eight);
+        // line art: per-row filters make it several times smaller
+        encoder.set_compression(::png::Compression::Default);
+        encoder.set_adaptive_filter(::png::AdaptiveFilterType::Adaptive);
+        encoder
+            .write_header()
+            .and_then(|mut writer| writer.write_image_data(&rgb))
+            .with_context(|| format!("cannot encode the figure {}", png.display()))?;
+    }
+    std::fs::write(&png, encoded)
+        .with_context(|| format!("cannot write the figure {}", png.display()))?;
+    let mut text = String::new();
     figure
-        .draw(SVGBackend::new(&svg, size).into_drawing_area())
-        .with_context(|| format!("drawing {}", svg.display()))?;
+        .draw(SVGBackend::with_string(&mut text, (w, h)).into_drawing_area())
+        .with_context(|| format!("cannot draw the figure {}", svg.display()))?;
+    std::fs::write(&svg, text)
+        .with_context(|| format!("cannot write the figure {}", svg.display()))?;
     Ok(())
 }
 
@@ -53,7 +86,7 @@ where
     DB::ErrorType: 'static,
     CT: plotters::coord::CoordTranslate,
 {
-    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
+    let err = drawing_error::<DB::ErrorType>;
     chart
         .configure_series_labels()
         .label_font(("sans-serif", font))
@@ -181,7 +214,7 @@ impl Figure for Chart {
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
+        let err = drawing_error::<DB::ErrorType>;
         root.fill(&WHITE).map_err(err)?;
         let ((x0, x1), (y0, y1)) = self.ranges();
         let mut chart = ChartBuilder::on(&root)
@@ -282,7 +315,7 @@ impl Figure for HeatMap {
     where
         DB::ErrorType: 'static,
     {
-        let err = |e: DrawingAreaErrorKind<DB::ErrorType>| anyhow!("{e:?}");
+        let err = drawing_error::<DB::ErrorType>;
         root.fill(&WHITE).map_err(err)?;
         let n = self.xs.len();
         let dx = if n > 1 { self.xs[1] - self.xs[0] } else { 1.0 };
