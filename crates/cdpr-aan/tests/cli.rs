@@ -889,6 +889,21 @@ fn a_results_folder_re_makes_its_summary_bit_for_bit() {
             .collect();
         assert_eq!(header, names.join(","), "{name}: header and manifest");
         assert!(columns.iter().all(|c| c["unit"].is_string()));
+        // docs/scenario.md documents every column (the tensions by their first)
+        let docs = std::fs::read_to_string(format!(
+            "{}/../../docs/scenario.md",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .unwrap();
+        for n in names
+            .iter()
+            .filter(|n| !n.starts_with("tension_") || n.ends_with("_1"))
+        {
+            assert!(
+                docs.contains(&format!("`{n}`")),
+                "docs/scenario.md lacks `{n}`"
+            );
+        }
     }
     // sim2 starts from sim1's final weights: they travel with the folder
     assert!(dir.join("sim2-first/initial_weights.csv").is_file());
