@@ -3,7 +3,7 @@
 //! seed, and the format of every file). `cdpr-aan simulate DIR/scenario.toml` re-makes the
 //! folder's `summary.json` bit for bit.
 
-use crate::record::{RecordOptions, TIMESERIES_FORMAT, columns};
+use crate::record::{RecordOptions, TIMESERIES_FORMAT, timeseries};
 use anyhow::{Context, Result};
 use cdpr_core::math::Wrench;
 use cdpr_sim::Scenario;
@@ -195,7 +195,7 @@ pub fn write_run(
                 "file": record.file_name(),
                 "format": TIMESERIES_FORMAT,
                 "record_every": record.every,
-                "columns": columns(cables),
+                "columns": timeseries::columns(cables),
             })
         } else {
             Value::Null

@@ -1,5 +1,5 @@
 //! The time series of a run: `timeseries.csv` (or `.csv.gz`) written while the run goes,
-//! with its schema defined once ([`columns`]) for the header, `manifest.json` and the docs;
+//! with the schema of [`cdpr_sim::timeseries`] (shared with the Python package);
 //! and the samples the figures need, decimated so memory is bounded whatever the run's length.
 
 use cdpr_sim::SimError;
@@ -7,109 +7,17 @@ use cdpr_sim::metrics::CycleMetrics;
 use cdpr_sim::robot_file::MAX_CABLES;
 use cdpr_sim::run::{Observer, RunInfo, SampleView};
 use indicatif::ProgressBar;
-use serde::Serialize;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// Version of the time-series schema, in `manifest.json`. 2: v0.2 (cycle, error components,
-/// commanded and applied tensions, saturation, closure margin).
-pub const TIMESERIES_FORMAT: u32 = 2;
+pub use cdpr_sim::timeseries::{self, FORMAT as TIMESERIES_FORMAT};
 
 /// Most samples of one cycle kept for the figures: longer cycles are decimated to this.
 pub const MAX_FIGURE_SAMPLES: usize = 20_000;
 
 /// Samples of the whole run kept for the whole-run figures.
 const RUN_FIGURE_SAMPLES: u64 = 4000;
-
-/// One column of `timeseries.csv`.
-#[derive(Clone, Debug, Serialize)]
-pub struct Column {
-    /// Header name.
-    pub name: String,
-    /// SI unit (`1` for a pure number, `-` for text).
-    pub unit: &'static str,
-    /// What it holds.
-    pub description: String,
-}
-
-/// The columns before the tensions: `(name, unit, description)`.
-const LEADING: [(&str, &str, &str); 20] = [
-    ("cycle", "1", "gait cycle, from 1"),
-    ("t", "s", "time at the start of the control period"),
-    ("x", "m", "true pose q of the simulated body: x"),
-    ("y", "m", "pose q: y"),
-    ("phi", "rad", "pose q: orientation"),
-    ("x_d", "m", "desired pose q_d: x"),
-    ("y_d", "m", "desired pose: y"),
-    ("phi_d", "rad", "desired pose: orientation"),
-    ("e_x", "m", "tracking error e = q - q_d: x"),
-    ("e_y", "m", "tracking error: y"),
-    ("e_phi", "rad", "tracking error: orientation"),
-    (
-        "e_norm",
-        "mixed (m, rad)",
-        "|e|, Euclidean norm over x, y, phi",
-    ),
-    (
-        "r_norm",
-        "mixed (m/s, rad/s)",
-        "|r|, r = e_dot + eta e (eq. (10))",
-    ),
-    ("tau0_x", "N", "commanded wrench tau0: f_x"),
-    ("tau0_y", "N", "commanded wrench: f_y"),
-    ("tau0_phi", "N m", "commanded wrench: m_z"),
-    ("fhat_x", "N", "network output f_hat: x"),
-    ("fhat_y", "N", "network output: y"),
-    ("fhat_phi", "N m", "network output: phi"),
-    ("w_hat_norm", "1", "|W|_F, Frobenius norm of the weights"),
-];
-
-/// The columns after the tensions.
-const TRAILING: [(&str, &str, &str); 6] = [
-    ("subject_x", "N", "subject's wrench tau_s: f_x"),
-    ("subject_y", "N", "subject's wrench: f_y"),
-    ("subject_phi", "N m", "subject's wrench: m_z"),
-    (
-        "saturated",
-        "1",
-        "1 when a commanded tension was clipped at tau_max, else 0",
-    ),
-    (
-        "closure_margin",
-        "1",
-        "tension factor of the pose (<= 0: outside the wrench-closure workspace)",
-    ),
-    (
-        "supervisor",
-        "-",
-        "supervisor state: ready, running, degraded, holding (disabled without one)",
-    ),
-];
-
-/// The columns of `timeseries.csv` for a robot with `cables` cables, in order: [`LEADING`],
-/// `tension_cmd_i` and then `tension_applied_i` for each cable (N), [`TRAILING`].
-pub fn columns(cables: usize) -> Vec<Column> {
-    let fixed = |&(name, unit, description): &(&str, &'static str, &str)| Column {
-        name: name.to_string(),
-        unit,
-        description: description.to_string(),
-    };
-    let tension = |kind: &'static str, what: &'static str| {
-        (1..=cables).map(move |i| Column {
-            name: format!("tension_{kind}_{i}"),
-            unit: "N",
-            description: format!("tension {what} cable {i}"),
-        })
-    };
-    LEADING
-        .iter()
-        .map(fixed)
-        .chain(tension("cmd", "commanded to"))
-        .chain(tension("applied", "applied by (motor limits, breaks)"))
-        .chain(TRAILING.iter().map(fixed))
-        .collect()
-}
 
 /// How a run records its time series.
 #[derive(Clone, Copy, Debug)]
@@ -217,6 +125,7 @@ pub struct Recorder {
     in_cycle: u64,
     current_cycle: u32,
     bar: ProgressBar,
+    values: Vec<f64>,
 }
 
 impl Recorder {
@@ -256,6 +165,7 @@ impl Recorder {
             in_cycle: 0,
             current_cycle: 1,
             bar,
+            values: Vec::new(),
         })
     }
 
@@ -283,48 +193,16 @@ impl Recorder {
     }
 }
 
-fn write_row(w: &mut dyn Write, s: &SampleView<'_>) -> std::io::Result<()> {
-    let c = s.control;
-    let (p, d) = (s.state.pose, s.desired.pose);
-    let e = p - d;
-    // `{}` of an f64 is its shortest round-trip form
-    write!(
-        w,
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        s.cycle,
-        s.t,
-        p.x,
-        p.y,
-        p.z,
-        d.x,
-        d.y,
-        d.z,
-        e.x,
-        e.y,
-        e.z,
-        e.norm(),
-        c.filtered_error.norm(),
-        c.tau0.x,
-        c.tau0.y,
-        c.tau0.z,
-        c.f_hat.x,
-        c.f_hat.y,
-        c.f_hat.z,
-        c.weight_norm
-    )?;
-    for t in s.tensions.iter().chain(s.applied) {
-        write!(w, ",{t}")?;
+fn write_row(w: &mut dyn Write, s: &SampleView<'_>, values: &mut Vec<f64>) -> std::io::Result<()> {
+    timeseries::values(s, values);
+    // `{}` of an f64 is its shortest round-trip form (and `1` for 1.0)
+    for (i, v) in values.iter().enumerate() {
+        if i > 0 {
+            w.write_all(b",")?;
+        }
+        write!(w, "{v}")?;
     }
-    writeln!(
-        w,
-        ",{},{},{},{},{},{}",
-        s.subject.x,
-        s.subject.y,
-        s.subject.z,
-        u8::from(s.saturated),
-        s.closure_margin,
-        s.supervisor.name()
-    )
+    writeln!(w, ",{}", s.supervisor.name())
 }
 
 impl Observer for Recorder {
@@ -340,7 +218,10 @@ impl Observer for Recorder {
             self.previous_cycle.reserve(kept);
         }
         if let Some(sink) = self.sink.as_mut() {
-            let header: Vec<String> = columns(info.cables).into_iter().map(|c| c.name).collect();
+            let header: Vec<String> = timeseries::columns(info.cables)
+                .into_iter()
+                .map(|c| c.name)
+                .collect();
             let result = writeln!(sink.writer(), "{}", header.join(","));
             result.map_err(|e| self.io(e))?;
         }
@@ -354,7 +235,7 @@ impl Observer for Recorder {
         if let Some(sink) = self.sink.as_mut()
             && self.count % self.options.every == 0
         {
-            let result = write_row(sink.writer(), s);
+            let result = write_row(sink.writer(), s, &mut self.values);
             result.map_err(|e| self.io(e))?;
         }
         if s.cycle != self.current_cycle {

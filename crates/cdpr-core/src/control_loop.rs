@@ -226,6 +226,8 @@ pub struct ControlLoop<const N: usize> {
     method: TensionMethod,
     last_command: Option<Tensions<N>>,
     warm: Wrench,
+    assist: Wrench,
+    assist_bound: Option<Wrench>,
 }
 
 impl<const N: usize> ControlLoop<N> {
@@ -251,7 +253,20 @@ impl<const N: usize> ControlLoop<N> {
             method: config.method,
             last_command: None,
             warm: Wrench::repeat(Real::NAN),
+            assist: Wrench::zeros(),
+            assist_bound: None,
         })
+    }
+
+    /// Sets an assistance wrench `tau_a` (N, N, N m) added to the law's command,
+    /// `tau0 + tau_a`, from the next period on, until set again; zero by default (the
+    /// paper's controller). For the AAN law the sum is clipped per component to the a
+    /// priori bound of Remark 5, so an outer policy (a learned one, say) can shape the
+    /// assistance but never command more than the bounded law could. It is an input, not
+    /// part of [`ControlLoop::save`].
+    pub fn set_assist(&mut self, assist: Wrench) {
+        self.assist = assist.map(|v| if v.is_finite() { v } else { 0.0 });
+        self.assist_bound = self.controller.command_bound();
     }
 
     /// The robot model.
@@ -379,11 +394,20 @@ impl<const N: usize> ControlLoop<N> {
             method,
             last_command,
             warm,
+            assist,
+            assist_bound,
         } = self;
         let measured = input.measurement.as_ref().map(|m| &m.measurement);
         let mut law =
             |m: &Measurement, kin: &Kinematics<N>, failed: CableSet, out: &mut PeriodOutput<N>| {
                 controller.step(input.dt, m, &input.desired, &mut out.control)?;
+                if *assist != Wrench::zeros() {
+                    let tau0 = out.control.tau0 + *assist;
+                    out.control.tau0 = match assist_bound {
+                        Some(b) => tau0.zip_map(b, |v, b| v.clamp(-b, b)),
+                        None => tau0,
+                    };
+                }
                 let mut sol: TensionSolution<N> = distribute_excluding(
                     kin,
                     &out.control.tau0,

@@ -29,6 +29,7 @@ pub mod subject;
 pub mod supervision;
 pub mod sweep;
 
+pub mod timeseries;
 pub mod trajectory;
 pub mod weights;
 pub mod workspace;

@@ -113,6 +113,11 @@ impl<const N: usize> Simulation<N> {
         &self.control
     }
 
+    /// Sets the assistance wrench added to the law's command ([`ControlLoop::set_assist`]).
+    pub fn set_assist(&mut self, assist: cdpr_core::math::Wrench) {
+        self.control.set_assist(assist);
+    }
+
     /// Period of the desired gait cycle (s).
     pub fn trajectory_period(&self) -> Real {
         self.trajectory.period()

@@ -541,3 +541,48 @@ fn invalid_limits_are_refused() {
         ("hold_damping", "a finite number >= 0")
     );
 }
+
+#[test]
+fn an_assistance_wrench_is_added_and_clipped_to_the_remark_5_bound() {
+    // an outer policy may add to tau0, never beyond what the bounded law could command
+    let robot = CableRobot::paper();
+    let make = || {
+        let controller = Controller::new(ControllerConfig::paper()).unwrap();
+        ControlLoop::new(
+            robot.clone(),
+            controller,
+            LoopConfig {
+                method: TensionMethod::Paper,
+                supervisor: None,
+            },
+        )
+        .unwrap()
+    };
+    let pose = Pose::new(0.23, 0.37, 0.31);
+    let input = PeriodInput {
+        time: 0.0,
+        dt: 1e-3,
+        measurement: Some(TimedMeasurement {
+            measurement: Measurement {
+                pose,
+                velocity: Twist::zeros(),
+            },
+            valid_at: 0.0,
+        }),
+        measured_tensions: None,
+        desired: DesiredState {
+            pose,
+            velocity: Twist::zeros(),
+            acceleration: Twist::zeros(),
+        },
+    };
+    let (mut plain, mut assisted) = (make(), make());
+    let (mut a, mut b) = (PeriodOutput::default(), PeriodOutput::default());
+    plain.step(&input, &mut a);
+    assisted.set_assist(Wrench::new(3.0, 1e9, 0.0));
+    assisted.step(&input, &mut b);
+    let bound = plain.controller().command_bound().unwrap();
+    assert!((b.control.tau0.x - a.control.tau0.x - 3.0).abs() < 1e-12);
+    assert_eq!(b.control.tau0.y, bound.y, "clipped to the bound");
+    assert_eq!(b.control.tau0.z, a.control.tau0.z);
+}
