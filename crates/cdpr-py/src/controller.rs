@@ -1,0 +1,164 @@
+//! `Controller`: the AAN (eq. (10)) or PD-type (eq. (23)) law alone, for a lab's own loop.
+
+use crate::{Kind, error};
+use cdpr_core::controller::{
+    self as core, ControlOutput, ControllerState, DesiredState, Measurement,
+};
+use cdpr_core::math::{Pose, Twist, Wrench};
+use cdpr_sim::scenario::ControllerSection;
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
+
+/// A Python value as TOML (numbers, booleans, strings, sequences of them).
+pub(crate) fn to_toml(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    if v.is_instance_of::<PyBool>() {
+        return Ok(toml::Value::Boolean(v.extract()?));
+    }
+    if v.is_instance_of::<PyInt>() {
+        return Ok(toml::Value::Integer(v.extract().map_err(|_| {
+            error(
+                Kind::Config,
+                format!("`{key}`: the whole number is too large"),
+            )
+        })?));
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml::Value::Float(v.extract()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        return Ok(toml::Value::String(v.extract()?));
+    }
+    if let Ok(items) = v.extract::<Vec<f64>>() {
+        return Ok(toml::Value::Array(
+            items.into_iter().map(toml::Value::Float).collect(),
+        ));
+    }
+    Err(error(
+        Kind::Config,
+        format!("`{key}`: expected a number, a boolean, a string or a list of numbers"),
+    ))
+}
+
+/// A dict of TOML keys as a table.
+pub(crate) fn table(d: &Bound<'_, PyDict>) -> PyResult<toml::Table> {
+    let mut t = toml::Table::new();
+    for (k, v) in d.iter() {
+        let key: String = k.extract()?;
+        let value = to_toml(&key, &v)?;
+        t.insert(key, value);
+    }
+    Ok(t)
+}
+
+fn vec3(v: [f64; 3]) -> Pose {
+    Pose::from(v)
+}
+
+/// The controller of docs/model.md: `step` gives the command `tau0` for one control period.
+#[pyclass(module = "cdpr_aan")]
+pub struct Controller {
+    inner: core::Controller,
+    last: ControlOutput,
+}
+
+#[pymethods]
+impl Controller {
+    /// A controller from the keys of a scenario's `[controller]` section (the paper's
+    /// Table 1 for any key left out), e.g. `Controller({"law": "pd", "kp": [50, 50, 0.2]})`.
+    #[new]
+    #[pyo3(signature = (config = None))]
+    fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let section: ControllerSection = match config {
+            None => ControllerSection::default(),
+            Some(d) => toml::Value::Table(table(d)?)
+                .try_into()
+                .map_err(|e: toml::de::Error| {
+                    error(
+                        Kind::Config,
+                        format!("controller config: {}", e.message().trim()),
+                    )
+                })?,
+        };
+        let inner = core::Controller::new(section.config())
+            .map_err(|e| error(Kind::Config, e.to_string()))?;
+        Ok(Self {
+            inner,
+            last: ControlOutput::default(),
+        })
+    }
+
+    /// One control period of `dt` s: `pose` (m, m, rad) and `twist` (m/s, m/s, rad/s)
+    /// measured, `desired` the rows q_d, q_d_dot, q_d_ddot (a `(3, 3)` array or three
+    /// triples). Returns `tau0` (N, N, N m), the wrench the cables should apply with the
+    /// opposite sign (the distribution takes `tau0`, as in eq. (9)).
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        dt: f64,
+        pose: [f64; 3],
+        twist: [f64; 3],
+        desired: [[f64; 3]; 3],
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(error(
+                Kind::Config,
+                format!("dt = {dt} is invalid: expected a period > 0 s"),
+            ));
+        }
+        let measured = Measurement {
+            pose: vec3(pose),
+            velocity: Twist::from(twist),
+        };
+        let desired = DesiredState {
+            pose: vec3(desired[0]),
+            velocity: Twist::from(desired[1]),
+            acceleration: Twist::from(desired[2]),
+        };
+        self.inner
+            .step(dt, &measured, &desired, &mut self.last)
+            .map_err(|e| error(Kind::Simulation, e.to_string()))?;
+        Ok(PyArray1::from_slice(py, self.last.tau0.as_slice()))
+    }
+
+    /// The network term `f_hat` (N, N, N m) of the last step.
+    #[getter]
+    fn f_hat<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, self.last.f_hat.as_slice())
+    }
+
+    /// The weights `W`, an `(L, 3)` array: row i holds neuron i's weights on the x, y and
+    /// phi outputs (N, N, N m per unit activation). Assigning restores them (projected onto
+    /// `|W|_F <= W_max`); save them with `numpy.save`.
+    #[getter]
+    fn weights<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        crate::scenario::weights_array(self.inner.network().weights()).into_pyarray(py)
+    }
+
+    #[setter]
+    fn set_weights(&mut self, weights: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        let rows = crate::robot::rows3(&weights, "weights")?;
+        let mut state: ControllerState = self.inner.state();
+        state.weights = rows.into_iter().map(Wrench::from).collect();
+        self.inner
+            .restore(&state)
+            .map_err(|e| error(Kind::Config, format!("weights: {e}")))
+    }
+
+    /// Number of neurons `L`.
+    #[getter]
+    fn neurons(&self) -> usize {
+        self.inner.config().neurons()
+    }
+
+    /// The a priori bound of Remark 5 on `|tau0_i|` (N, N, N m); `None` for the PD-type law.
+    #[getter]
+    fn command_bound(&self) -> Option<[f64; 3]> {
+        self.inner.command_bound().map(Into::into)
+    }
+
+    /// Forgets the previous step (the next `e_ddot` is 0); keeps the weights.
+    fn reset_history(&mut self) {
+        self.inner.reset_history();
+    }
+}

@@ -1,0 +1,235 @@
+//! `Robot`: a robot file, its kinematics and tension distribution over many poses.
+
+use crate::{Kind, error, sim_error};
+use cdpr_core::closure::{CableSet, TensionFactor};
+use cdpr_core::math::{Pose, Real, Wrench};
+use cdpr_core::tension::{TensionMethod, distribute};
+use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::with_cables;
+use numpy::ndarray::{Array1, Array2, Array3};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// A planar cable-driven parallel robot (4 to 8 cables), SI units.
+#[pyclass(module = "cdpr_aan", frozen)]
+#[derive(Clone)]
+pub struct Robot {
+    pub(crate) file: RobotFile,
+}
+
+/// An `(k, 3)` float64 array as rows, refusing other shapes with a sentence.
+pub(crate) fn rows3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[f64; 3]>> {
+    let view = a.as_array();
+    if view.ncols() != 3 {
+        return Err(error(
+            Kind::Config,
+            format!(
+                "{what} must have shape (k, 3), not (k, {}): one row x, y, phi per pose",
+                view.ncols()
+            ),
+        ));
+    }
+    Ok(view
+        .rows()
+        .into_iter()
+        .map(|r| [r[0], r[1], r[2]])
+        .collect())
+}
+
+pub(crate) fn method(name: &str, cables: usize) -> PyResult<TensionMethod> {
+    match name {
+        "bounded" => Ok(TensionMethod::Bounded),
+        "paper" if cables == 4 => Ok(TensionMethod::Paper),
+        "paper" => Err(error(
+            Kind::Config,
+            format!(
+                "method \"paper\" needs exactly 4 cables, the robot has {cables}: use \"bounded\""
+            ),
+        )),
+        other => Err(error(
+            Kind::Config,
+            format!("method {other:?} is invalid: expected \"bounded\" or \"paper\""),
+        )),
+    }
+}
+
+#[pymethods]
+impl Robot {
+    /// The robot of the paper (4 cables, docs/scenarios.md section 1).
+    #[staticmethod]
+    fn paper() -> Self {
+        Self {
+            file: RobotFile::default(),
+        }
+    }
+
+    /// A robot from a TOML file's path, or from TOML text (`cdpr-aan robot` prints one).
+    #[staticmethod]
+    fn from_toml(path_or_text: &str) -> PyResult<Self> {
+        let path = std::path::Path::new(path_or_text);
+        let file = if !path_or_text.contains('\n') && path.is_file() {
+            RobotFile::load(path)
+        } else {
+            RobotFile::from_toml(path_or_text, "<text>")
+        }
+        .map_err(sim_error)?;
+        with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ())).map_err(sim_error)?;
+        Ok(Self { file })
+    }
+
+    /// The robot as commented TOML (reads back exactly).
+    fn to_toml(&self) -> String {
+        self.file.to_commented_toml()
+    }
+
+    /// Number of cables.
+    #[getter]
+    fn cables(&self) -> usize {
+        self.file.cables.len()
+    }
+
+    /// `(tau_min, tau_max)` in N.
+    #[getter]
+    fn tension_limits(&self) -> (f64, f64) {
+        (self.file.tension_min, self.file.tension_max)
+    }
+
+    /// Body mass (kg).
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.file.mass
+    }
+
+    /// Kinematics at each row `x, y, phi` (m, m, rad) of `poses`, an `(k, 3)` array:
+    /// a dict with `lengths` `(k, N)` (m), `jacobians` `(k, N, 3)` (`l_dot = J q_dot`) and
+    /// `closure_margin` `(k,)` (tension factor; <= 0 outside the wrench-closure workspace).
+    /// Rows where a cable has zero length or the pose is not finite are NaN. With
+    /// `jacobians=False` the Jacobians (three quarters of the output's memory) are left out.
+    #[pyo3(signature = (poses, jacobians = true))]
+    fn kinematics<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArray2<'py, f64>,
+        jacobians: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let want_jacobians = jacobians;
+        let view = poses.as_array();
+        if view.ncols() != 3 {
+            return Err(error(
+                Kind::Config,
+                format!("poses must have shape (k, 3), not (k, {})", view.ncols()),
+            ));
+        }
+        let n = self.cables();
+        let file = self.file.clone();
+        let (lengths, jacobians, margins) = py
+            .detach(move || {
+                with_cables!(n, N => {
+                    let robot = file.build::<N>()?;
+                    let k = view.nrows();
+                    // written once each, in order (no NaN prefill: 1e6 poses are 130 MB)
+                    let mut lengths = Vec::with_capacity(k * N);
+                    let mut jac = Vec::with_capacity(if want_jacobians { k * N * 3 } else { 0 });
+                    let mut margin = Vec::with_capacity(k);
+                    let mut factor = TensionFactor::new();
+                    // read in place: no copy of the input
+                    for p in view.rows() {
+                        match robot.kinematics(&Pose::new(p[0], p[1], p[2])) {
+                            Ok(kin) => {
+                                lengths.extend_from_slice(kin.lengths.as_slice());
+                                if want_jacobians {
+                                    for i in 0..N {
+                                        jac.extend_from_slice(&[kin.jacobian[(i, 0)], kin.jacobian[(i, 1)], kin.jacobian[(i, 2)]]);
+                                    }
+                                }
+                                margin.push(factor.compute(&kin, CableSet::EMPTY).unwrap_or(Real::NEG_INFINITY));
+                            }
+                            Err(_) => {
+                                lengths.extend(std::iter::repeat_n(Real::NAN, N));
+                                if want_jacobians {
+                                    jac.extend(std::iter::repeat_n(Real::NAN, 3 * N));
+                                }
+                                margin.push(Real::NAN);
+                            }
+                        }
+                    }
+                    Ok::<_, cdpr_sim::SimError>((
+                        Array2::from_shape_vec((k, N), lengths),
+                        Array3::from_shape_vec((if want_jacobians { k } else { 0 }, N, 3), jac),
+                        Array1::from_vec(margin),
+                    ))
+                })
+            })
+            .map_err(sim_error)?;
+        let shape = |e: numpy::ndarray::ShapeError| error(Kind::Config, e.to_string());
+        let out = PyDict::new(py);
+        let lengths: Bound<'py, PyArray2<f64>> = lengths.map_err(shape)?.into_pyarray(py);
+        let jacobians: Bound<'py, PyArray3<f64>> = jacobians.map_err(shape)?.into_pyarray(py);
+        let margins: Bound<'py, PyArray1<f64>> = margins.into_pyarray(py);
+        out.set_item("lengths", lengths)?;
+        if want_jacobians {
+            out.set_item("jacobians", jacobians)?;
+        }
+        out.set_item("closure_margin", margins)?;
+        Ok(out)
+    }
+
+    /// Tensions `(k, N)` (N) with which the cables apply each row of `wrenches` (N, N, N m)
+    /// at each row of `poses` (both `(k, 3)`), within the tension limits. `method`:
+    /// `"bounded"` (exact limits, least norm; default) or `"paper"` (eq. (9), 4 cables).
+    /// Rows with no admissible tensions are NaN. To hold the body still, the wrench is
+    /// `(0, m g, 0)`.
+    #[pyo3(signature = (poses, wrenches, method = "bounded"))]
+    fn tensions<'py>(
+        &self,
+        py: Python<'py>,
+        poses: PyReadonlyArray2<'py, f64>,
+        wrenches: PyReadonlyArray2<'py, f64>,
+        method: &str,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let poses = rows3(&poses, "poses")?;
+        let wrenches = rows3(&wrenches, "wrenches")?;
+        if poses.len() != wrenches.len() {
+            return Err(error(
+                Kind::Config,
+                format!(
+                    "poses has {} rows and wrenches {}: give one wrench per pose",
+                    poses.len(),
+                    wrenches.len()
+                ),
+            ));
+        }
+        let n = self.cables();
+        let method = self::method(method, n)?;
+        let file = self.file.clone();
+        let tensions = py
+            .detach(move || {
+                with_cables!(n, N => {
+                    let robot = file.build::<N>()?;
+                    let mut out = vec![Real::NAN; poses.len() * N];
+                    for (r, (p, w)) in poses.iter().zip(&wrenches).enumerate() {
+                        let Ok(kin) = robot.kinematics(&Pose::from(*p)) else { continue };
+                        let tau0 = -Wrench::from(*w);
+                        if let Ok(sol) = distribute(&kin, &tau0, robot.tension_min, robot.tension_max, method) {
+                            out[r * N..(r + 1) * N].copy_from_slice(sol.tensions.as_slice());
+                        }
+                    }
+                    Ok::<_, cdpr_sim::SimError>(Array2::from_shape_vec((poses.len(), N), out))
+                })
+            })
+            .map_err(sim_error)?;
+        Ok(tensions
+            .map_err(|e| error(Kind::Config, e.to_string()))?
+            .into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Robot({:?}, cables={}, mass={} kg)",
+            self.file.name,
+            self.file.cables.len(),
+            self.file.mass
+        )
+    }
+}
