@@ -11,6 +11,7 @@ mod output;
 mod plot;
 mod record;
 mod report;
+mod view;
 
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
@@ -47,6 +48,9 @@ enum Command {
     Sweep(commands::design::SweepArgs),
     /// Run a catalogue of single faults and Monte Carlo trials; report what the supervisor catches.
     Robustness(commands::safety::RobustnessArgs),
+    /// Watch a run in the browser: animation to scale and time series, from a results folder
+    /// (served on 127.0.0.1), or as one self-contained HTML file with --html.
+    View(view::ViewArgs),
     /// Emulate a robot over UDP (protocol v1) for hardware-in-the-loop tests of `serve`.
     Plant(commands::hardware::PlantArgs),
     /// Run the controller on a robot over UDP (protocol v1): session.mcap and summary.json.
@@ -101,6 +105,7 @@ fn main() {
         Command::Workspace(a) => commands::design::workspace(a),
         Command::Sweep(a) => commands::design::sweep(a),
         Command::Robustness(a) => commands::safety::robustness(a),
+        Command::View(a) => view::view(a),
         Command::Plant(a) => commands::hardware::plant(a),
         Command::Serve(a) => match commands::hardware::serve(a) {
             Ok(code) => std::process::exit(code),

@@ -72,7 +72,9 @@ fn tensions_json_holds_the_body() {
 
 #[test]
 fn bad_input_is_one_clear_error_and_a_non_zero_exit() {
-    let cases: [(&[&str], &str); 8] = [
+    let cases: [(&[&str], &str); 10] = [
+        (&["view", "/no/such/folder"], "is not a folder"),
+        (&["view", "/"], "holds no time series"),
         (&["kinematics", "--pose", "0.1,abc,0"], "abc"),
         (&["kinematics", "--pose", "0.1,0.2"], "three"),
         (

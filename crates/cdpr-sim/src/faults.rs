@@ -130,6 +130,21 @@ impl FaultSection {
                 return Err(bad(f, v, "a finite number > 0"));
             }
         }
+        if self.anchor_error > 1.0 {
+            return Err(bad(
+                "anchor_error",
+                self.anchor_error,
+                "at most 1 m (a calibration error, not another robot)",
+            ));
+        }
+        for (f, v) in [
+            ("mass_scale", self.mass_scale),
+            ("inertia_scale", self.inertia_scale),
+        ] {
+            if !(0.01..=100.0).contains(&v) {
+                return Err(bad(f, v, "a scale in [0.01, 100] of the modelled value"));
+            }
+        }
         if !(self.drop_probability >= 0.0 && self.drop_probability < 1.0) {
             return Err(bad(
                 "drop_probability",

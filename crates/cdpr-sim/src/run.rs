@@ -254,6 +254,9 @@ pub fn preflight(scenario: &Scenario) -> Result<(), SimError> {
         let robot = file.build::<N>()?;
         scenario.simulation.method(N)?;
         scenario.faults.validate_for(N)?;
+        // the controller's model and the true plant, as the faults make them
+        scenario.faults.model(&robot).validate()?;
+        scenario.faults.plant(&robot).validate()?;
         check_trajectory(&robot, &scenario.trajectory()?, scenario.simulation.dt)
     })
 }
@@ -308,7 +311,11 @@ pub fn control_loop<const N: usize>(
     ControlLoop::new(scenario.faults.model(nominal), controller, loop_config).map_err(|e| match e {
         cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::Config {
             field: format!("supervisor.{}", e.field),
-            message: format!("{} is invalid: expected {}", e.value, e.expected),
+            message: format!(
+                "{} is invalid: expected {}",
+                cdpr_core::math::Short(e.value),
+                e.expected
+            ),
         },
         other => SimError::Loop(other),
     })

@@ -97,7 +97,11 @@ impl SupervisorSection {
     pub fn validate(&self) -> Result<(), SimError> {
         self.config().validate().map_err(|e| SimError::Config {
             field: format!("supervisor.{}", e.field),
-            message: format!("{} is invalid: expected {}", e.value, e.expected),
+            message: format!(
+                "{} is invalid: expected {}",
+                cdpr_core::math::Short(e.value),
+                e.expected
+            ),
         })
     }
 }

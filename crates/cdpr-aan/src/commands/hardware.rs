@@ -93,6 +93,10 @@ pub struct ServeArgs {
     /// Seconds to wait for the robot's first measurement.
     #[arg(long, default_value_t = 10.0, value_name = "SECONDS")]
     wait: f64,
+    /// Show the session live in the browser at http://127.0.0.1:PORT/?live (fed from the
+    /// logging thread at 40 Hz, never from the control thread).
+    #[arg(long, value_name = "PORT")]
+    view: Option<u16>,
 }
 
 /// Who sets the period.
@@ -379,11 +383,28 @@ fn serve_n<const N: usize>(
         }
     });
     let mut metrics = Metrics::new(dt, period);
+    let live = match args.view {
+        Some(port) => Some(crate::view::start_live(
+            port,
+            &scenario.name,
+            &cdpr_sim::robot_file::RobotFile::from_robot(&scenario.name, nominal),
+        )?),
+        None => None,
+    };
+    let live_every = ((1.0 / (40.0 * dt)).round() as u64).max(1);
+    let mut logged = 0u64;
     loop {
         let mut any = false;
         while let Ok(r) = records_rx.pop() {
             any = true;
             log.write(&r)?;
+            if let Some((live, _)) = &live
+                && logged % live_every == 0
+            {
+                let row = crate::view::session_row(&session_topics(&r), period);
+                live.send("sample", &serde_json::Value::Object(row));
+            }
+            logged += 1;
             if let Some(done) = metrics.add(&r) {
                 print_cycle(&done);
             }
@@ -411,6 +432,10 @@ fn serve_n<const N: usize>(
         &staging.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
+    if let Some((live, server)) = live {
+        live.finish(&summary);
+        let _ = server.join();
+    }
     manifest::write_study_of(
         &staging,
         &started,
@@ -658,11 +683,30 @@ impl SessionLog {
     }
 
     fn write<const N: usize>(&mut self, r: &PeriodRecord<N>) -> Result<()> {
-        let v3 = |v: &cdpr_core::math::Vector3| [v.x, v.y, v.z];
-        let t = r.time;
-        self.put(
+        for (topic, value) in session_topics(r) {
+            self.put(topic, r.time, value)?;
+        }
+        Ok(())
+    }
+
+    fn finish(mut self) -> Result<()> {
+        self.writer
+            .finish()
+            .with_context(|| format!("cannot finish {}", self.path.display()))?;
+        Ok(())
+    }
+}
+
+/// One period as the JSON messages of `session.mcap`'s five topics, in their order (also
+/// what the live view of `serve --view` and the replay of a session folder read).
+pub fn session_topics<const N: usize>(
+    r: &PeriodRecord<N>,
+) -> [(&'static str, serde_json::Value); 5] {
+    let v3 = |v: &cdpr_core::math::Vector3| [v.x, v.y, v.z];
+    let t = r.time;
+    [
+        (
             "/measurement",
-            t,
             json!({
                 "t": t,
                 "sequence": r.sequence,
@@ -670,10 +714,9 @@ impl SessionLog {
                 "twist": r.measurement.map(|m| v3(&m.velocity)),
                 "measured_tensions": r.measured_tensions.map(|m| m.as_slice().to_vec()),
             }),
-        )?;
-        self.put(
+        ),
+        (
             "/desired",
-            t,
             json!({
                 "t": t,
                 "trajectory_time": r.trajectory_time,
@@ -681,10 +724,9 @@ impl SessionLog {
                 "velocity": v3(&r.desired.velocity),
                 "acceleration": v3(&r.desired.acceleration),
             }),
-        )?;
-        self.put(
+        ),
+        (
             "/control",
-            t,
             json!({
                 "t": t,
                 "controlled": r.controlled,
@@ -694,20 +736,18 @@ impl SessionLog {
                 "error_rate": v3(&r.control.error_rate),
                 "weight_norm": r.control.weight_norm,
             }),
-        )?;
-        self.put(
+        ),
+        (
             "/tensions",
-            t,
             json!({
                 "t": t,
                 "tensions": r.tensions.as_slice(),
                 "saturated": r.saturated,
                 "rate_limited": r.rate_limited,
             }),
-        )?;
-        self.put(
+        ),
+        (
             "/supervisor",
-            t,
             json!({
                 "t": t,
                 "state": r.state.name(),
@@ -718,13 +758,6 @@ impl SessionLog {
                 "compute_us": r.compute_ns as f64 / 1e3,
                 "round_trip_us": r.round_trip_ns.map(|n| n as f64 / 1e3),
             }),
-        )
-    }
-
-    fn finish(mut self) -> Result<()> {
-        self.writer
-            .finish()
-            .with_context(|| format!("cannot finish {}", self.path.display()))?;
-        Ok(())
-    }
+        ),
+    ]
 }

@@ -5,6 +5,7 @@ use crate::manifest::{self, Started};
 use crate::output::{OutputFolder, ensure_dir, progress, write_atomic};
 use crate::record::{RecordOptions, Recorder};
 use crate::report;
+use crate::view::{Live, LiveObserver};
 use anyhow::{Context, Result, bail};
 use cdpr_core::math::Wrench;
 use cdpr_sim::run::RunSummary;
@@ -48,6 +49,10 @@ pub struct SimulateArgs {
     /// Write the time series gzip-compressed, as timeseries.csv.gz (pandas reads it as is).
     #[arg(long)]
     compress: bool,
+    /// Show the run live in the browser at http://127.0.0.1:PORT/?live; the run is paced
+    /// to real time (one scenario only).
+    #[arg(long, value_name = "PORT")]
+    view: Option<u16>,
     /// Run each scenario once per fault seed in A:B (inclusive), e.g. 1:100, named <name>-seed<k>.
     #[arg(long, value_name = "A:B")]
     seeds: Option<String>,
@@ -109,6 +114,7 @@ pub fn simulate_one(
     options: &RunOptions,
     record: &RecordOptions,
     bar: ProgressBar,
+    live: Option<&Live>,
 ) -> Result<(RunSummary, Recorder)> {
     // every check before any file is touched, and the initial weights resolved once
     let context = || format!("scenario `{}`", scenario.name);
@@ -116,7 +122,15 @@ pub fn simulate_one(
     let options = resolved_weights(scenario, options).with_context(context)?;
     let started = Started::now();
     let folder = OutputFolder::begin(dir)?;
-    let result = simulate_into(scenario, folder.path(), &options, record, &started, bar);
+    let result = simulate_into(
+        scenario,
+        folder.path(),
+        &options,
+        record,
+        &started,
+        bar,
+        live,
+    );
     if crate::output::interrupted() {
         drop(folder);
         bail!("interrupted: {} is unchanged", dir.display());
@@ -157,12 +171,23 @@ fn simulate_into(
     record: &RecordOptions,
     started: &Started,
     bar: ProgressBar,
+    live: Option<&Live>,
 ) -> Result<(RunSummary, Recorder)> {
     let cycles = options.cycles.unwrap_or(scenario.cycles);
     manifest::write_scenario(dir, scenario, cycles, options.initial_weights.as_deref())?;
     let mut rec = Recorder::new(dir, *record, bar)?;
-    let summary = run(scenario, options, &mut rec)
-        .with_context(|| format!("scenario `{}`", scenario.name))?;
+    let summary = match live {
+        Some(live) => run(
+            scenario,
+            options,
+            &mut LiveObserver::new(&mut rec, live.clone()),
+        ),
+        None => run(scenario, options, &mut rec),
+    }
+    .with_context(|| format!("scenario `{}`", scenario.name))?;
+    if let Some(live) = live {
+        live.finish(&serde_json::to_value(&summary)?);
+    }
     rec.finish()?;
     write_atomic(
         &dir.join("summary.json"),
@@ -246,6 +271,9 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             }
         }
     }
+    if args.view.is_some() && runs.len() > 1 {
+        bail!("--view shows one run: give one scenario and no --seeds");
+    }
     let mut names = std::collections::BTreeSet::new();
     for (r, _) in &runs {
         if !names.insert(r.name.as_str()) {
@@ -263,7 +291,26 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         let total = (options.cycles.unwrap_or(s.cycles) as f64 * s.trajectory()?.period()
             / s.simulation.dt)
             .round() as u64;
-        let (summary, _) = simulate_one(s, &dir, options, &record, progress(total, "simulate"))?;
+        let live = match args.view {
+            Some(port) => Some(crate::view::start_live(
+                port,
+                &s.name,
+                &cdpr_sim::run::robot_file(s)?,
+            )?),
+            None => None,
+        };
+        let (summary, _) = simulate_one(
+            s,
+            &dir,
+            options,
+            &record,
+            progress(total, "simulate"),
+            live.as_ref().map(|(l, _)| l),
+        )?;
+        if let Some((_, server)) = live {
+            // the page has the run's end; the server stops when its streams close
+            let _ = server.join();
+        }
         print_summary(&summary, &dir);
         return Ok(());
     }
@@ -281,6 +328,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
                     options,
                     &record,
                     ProgressBar::hidden(),
+                    None,
                 )
                 .map(|(s, _)| s);
                 bar.inc(1);
@@ -387,6 +435,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
         &RecordOptions::FULL,
         &started,
         progress(steps(&scenarios[0]), "sim1"),
+        None,
     )?;
     let w: Vec<Wrench> = s1.final_weights.clone();
     let from_sim1 = RunOptions {
@@ -402,6 +451,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
                 &RecordOptions::FULL,
                 &started,
                 ProgressBar::hidden(),
+                None,
             )
         },
         || {
@@ -412,6 +462,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
                 &RecordOptions::FULL,
                 &started,
                 ProgressBar::hidden(),
+                None,
             )
         },
     );

@@ -318,7 +318,9 @@ fn any_magnitude() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    // a fixed seed keeps CI deterministic; run with PROPTEST_CASES=5000 and another
+    // `rng_seed` to search further (the sessions that wrote this did, see docs/robustness.md)
+    #![proptest_config(ProptestConfig { cases: 256, rng_seed: proptest::test_runner::RngSeed::Fixed(20261213), ..ProptestConfig::default() })]
 
     /// A random value in a random numeric key of sim1 is refused with a one-line message
     /// naming a key, or the run completes with finite metrics (or stops with a reason).
