@@ -16,18 +16,28 @@ mkdirSync(out, { recursive: true });
 
 const run = (...args) => execFileSync(bin, args, { stdio: ["ignore", "pipe", "inherit"] }).toString();
 
-// a process that prints its URL on its first stdout line
+// no test may hang CI: every wait is bounded, and so is the whole file
+setTimeout(() => { console.log("FAIL the browser tests took more than 4 minutes"); process.exit(1); }, 240000).unref();
+const within = (ms, what, promise) => Promise.race([
+  promise,
+  new Promise((_, reject) => setTimeout(() => reject(new Error(`${what}: nothing after ${ms} ms`)), ms).unref()),
+]);
+
+// a process that prints its URL on its first stdout line; `exited` is its exit code (the
+// listener is attached at spawn, so a quick exit is not missed)
 function start(args) {
-  return new Promise((resolve, reject) => {
-    const child = spawn(bin, args, { stdio: ["ignore", "pipe", "inherit"] });
+  const child = spawn(bin, args, { stdio: ["ignore", "pipe", "inherit"] });
+  const exited = new Promise((resolve) => child.on("exit", (code) => resolve(code)));
+  const url = new Promise((resolve, reject) => {
     let text = "";
     child.stdout.on("data", (d) => {
       text += d;
       const m = text.match(/http:\/\/127\.0\.0\.1:\d+\/\S*/);
-      if (m) resolve({ child, url: m[0] });
+      if (m) resolve(m[0]);
     });
-    child.on("exit", (code) => reject(new Error(`${args[0]} exited with ${code} before serving`)));
+    exited.then((code) => reject(new Error(`${args[0]} exited with ${code} before serving`)));
   });
+  return within(30000, `${args[0]} to serve`, url).then((u) => ({ child, url: u, exited }));
 }
 
 const browser = await chromium.launch({
@@ -84,7 +94,7 @@ await test("a sim1 folder's page loads, animates to scale and plots", async () =
 });
 
 await test("the live page receives updates from simulate --view", async () => {
-  const { child, url } = await start(["simulate", "sim1", "--cycles", "1", "--view", "0", "--out", path.join(out, "live")]);
+  const { child, url, exited } = await start(["simulate", "sim1", "--cycles", "1", "--view", "0", "--out", path.join(out, "live")]);
   try {
     const { page, errors } = await open(url);
     await page.waitForFunction(() => window.cdprView && window.cdprView.samples > 10, null, { timeout: 10000 });
@@ -95,7 +105,7 @@ await test("the live page receives updates from simulate --view", async () => {
     assert.equal(await page.textContent("#status"), "live");
     await page.screenshot({ path: path.join(out, "view-live.png") });
     await page.waitForFunction(() => document.getElementById("status").textContent === "run ended", null, { timeout: 15000 });
-    const code = await new Promise((resolve) => child.on("exit", resolve));
+    const code = await within(30000, "simulate --view to exit", exited);
     assert.equal(code, 0, "simulate --view completes and publishes its folder");
     statSync(path.join(out, "live", "summary.json"));
     assert.deepEqual(errors, [], "no console errors");
@@ -132,18 +142,18 @@ await test("a reproduce folder offers its three runs", async () => {
 
 await test("serve --view streams the session live, and its folder replays from session.mcap", async () => {
   const plant = spawn(bin, ["plant", "sim1", "--listen", "127.0.0.1:0", "--wait", "30"], { stdio: ["ignore", "pipe", "ignore"] });
-  const addr = await new Promise((resolve) => {
+  const addr = await within(30000, "plant to listen", new Promise((resolve) => {
     let text = "";
     plant.stdout.on("data", (d) => { text += d; const m = text.match(/plant listening on (\S+)/); if (m) resolve(m[1]); });
-  });
+  }));
   const session = path.join(out, "session");
   try {
-    const { child, url } = await start(["serve", "sim1", "--robot", addr, "--out", session, "--cycles", "1", "--priority", "0", "--view", "0"]);
+    const { url, exited } = await start(["serve", "sim1", "--robot", addr, "--out", session, "--cycles", "1", "--priority", "0", "--view", "0"]);
     const { page, errors } = await open(url);
     await page.waitForFunction(() => window.cdprView && window.cdprView.samples > 10, null, { timeout: 10000 });
     assert.equal(await page.textContent("#status"), "live");
     await page.waitForFunction(() => document.getElementById("status").textContent === "run ended", null, { timeout: 15000 });
-    const code = await new Promise((resolve) => child.on("exit", resolve));
+    const code = await within(30000, "serve to exit", exited);
     assert.equal(code, 0, "serve completes");
     assert.deepEqual(errors, [], "no console errors live");
   } finally { plant.kill(); }

@@ -85,15 +85,58 @@ pub fn abandon() {
     }
 }
 
-/// Exclusive right to write one results folder, held for a run: a lock file
-/// `.<name>.lock` beside the folder with the writer's process id. A second writer is refused
-/// with a sentence; a lock left by a process that no longer runs (killed) is taken over.
-/// Dropping it removes the lock and any staging folder not published.
+/// Exclusive right to write one results folder, held for a run: an advisory lock
+/// (`flock`) on the file `.<name>.lock` beside the folder, which holds the writer's process
+/// id for the refusal message. The kernel releases the lock when its process ends, killed or
+/// not, so a dead writer's lock is free without any guessing; a second live writer is
+/// refused with a sentence. Dropping it removes the lock file and any staging folder not
+/// published.
 #[derive(Debug)]
 pub struct OutputFolder {
     target: PathBuf,
     lock: PathBuf,
     staging: Option<PathBuf>,
+    held: Option<nix::fcntl::Flock<std::fs::File>>,
+}
+
+/// Takes the lock on `path`, or says who holds it.
+fn take_lock(path: &Path, target: &Path) -> Result<nix::fcntl::Flock<std::fs::File>> {
+    use nix::fcntl::{Flock, FlockArg};
+    use std::os::unix::fs::MetadataExt;
+    loop {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .read(true)
+            .write(true)
+            .open(path)
+            .with_context(|| format!("cannot lock {}", target.display()))?;
+        match Flock::lock(file, FlockArg::LockExclusiveNonblock) {
+            Ok(mut held) => {
+                // a finishing writer unlinks the file it held: lock the one at the path now
+                let ours = held.metadata().map(|m| m.ino()).ok();
+                let there = std::fs::metadata(path).map(|m| m.ino()).ok();
+                if ours.is_none() || ours != there {
+                    continue;
+                }
+                let _ = held.set_len(0);
+                let _ = writeln!(held, "{}", std::process::id());
+                return Ok(held);
+            }
+            Err((_, nix::errno::Errno::EWOULDBLOCK)) => {
+                let owner = std::fs::read_to_string(path).unwrap_or_default();
+                anyhow::bail!(
+                    "another cdpr-aan (process {}) is writing {}: wait for it, or give another --out",
+                    owner.trim(),
+                    target.display()
+                );
+            }
+            Err((_, e)) => {
+                return Err(std::io::Error::from(e))
+                    .with_context(|| format!("cannot lock {}", target.display()));
+            }
+        }
+    }
 }
 
 impl OutputFolder {
@@ -107,39 +150,8 @@ impl OutputFolder {
             );
         }
         let lock = parent.join(format!(".{name}.lock"));
-        for attempt in 0..2 {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(&lock)
-            {
-                Ok(mut f) => {
-                    let _ = writeln!(f, "{}", std::process::id());
-                    staged(&lock, true);
-                    break;
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && attempt == 0 => {
-                    let owner = std::fs::read_to_string(&lock)
-                        .ok()
-                        .and_then(|t| t.trim().parse::<i32>().ok());
-                    let alive = owner.is_some_and(|pid| {
-                        nix::sys::signal::kill(nix::unistd::Pid::from_raw(pid), None).is_ok()
-                    });
-                    if alive {
-                        anyhow::bail!(
-                            "another cdpr-aan (process {}) is writing {}: wait for it, or give another --out",
-                            owner.unwrap_or_default(),
-                            target.display()
-                        );
-                    }
-                    // the writer is gone (killed): its lock is stale
-                    let _ = std::fs::remove_file(&lock);
-                }
-                Err(e) => {
-                    return Err(e).with_context(|| format!("cannot lock {}", target.display()));
-                }
-            }
-        }
+        let held = take_lock(&lock, target)?;
+        staged(&lock, true);
         // staging folders of killed runs, now that nobody else writes here; a previous
         // folder left aside by a crash mid-publish goes back in place first
         if let Ok(entries) = std::fs::read_dir(&parent) {
@@ -159,6 +171,7 @@ impl OutputFolder {
             target: target.to_path_buf(),
             lock,
             staging: None,
+            held: Some(held),
         };
         let staging = staging_dir(target)?;
         staged(&staging, true);
@@ -189,7 +202,9 @@ impl Drop for OutputFolder {
             let _ = std::fs::remove_dir_all(staging);
         }
         staged(&self.lock, false);
+        // unlink while still holding it, then release: a waiting writer re-checks the path
         let _ = std::fs::remove_file(&self.lock);
+        drop(self.held.take());
     }
 }
 

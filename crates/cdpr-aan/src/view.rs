@@ -72,17 +72,19 @@ pub struct ViewArgs {
 /// The page with its assets inlined (served and written alike); `data` is embedded when given.
 fn page(data: Option<&Value>) -> String {
     let embedded = match data {
-        // `</` cannot end the script early
+        // `<` only occurs inside JSON strings, where `\u003c` means the same: no `</script>`
+        // or `<!--` in the data can end or bend the script
         Some(v) => format!(
             "<script>window.CDPR_DATA = {};</script>",
-            v.to_string().replace("</", "<\\/")
+            v.to_string().replace('<', "\\u003c")
         ),
         None => String::new(),
     };
+    // the data last: nothing in it is taken for a marker
     PAGE.replace("/*STYLE*/", &format!("{UPLOT_CSS}\n{STYLE}"))
-        .replace("<!--DATA-->", &embedded)
         .replace("/*UPLOT*/", UPLOT_JS)
         .replace("/*SCRIPT*/", SCRIPT)
+        .replace("<!--DATA-->", &embedded)
 }
 
 /// Opens `timeseries.csv` or `timeseries.csv.gz` of `dir`.
@@ -196,6 +198,10 @@ pub fn session_row(topics: &[(&str, Value)], period: f64) -> serde_json::Map<Str
     );
     row.insert("closure_margin".into(), sup["closure_margin"].clone());
     row.insert("supervisor".into(), sup["state"].clone());
+    // the link and timing of the period, for the live page's counters
+    row.insert("sequence".into(), m["sequence"].clone());
+    row.insert("compute_us".into(), sup["compute_us"].clone());
+    row.insert("round_trip_us".into(), sup["round_trip_us"].clone());
     row
 }
 

@@ -777,7 +777,9 @@ fn beside(dir: &std::path::Path, keep: &str) -> Vec<String> {
         .collect()
 }
 
-/// Two runs into one folder at once: one is refused with a sentence, the other completes.
+/// Writers into one folder at once: each is refused with a sentence naming the other, or
+/// completes; at least one completes and the folder is whole after every round. Four at a
+/// time, three rounds, to give the lock's races a chance.
 #[test]
 fn concurrent_writers_to_one_folder_one_refuses() {
     let dir = scratch("concurrent");
@@ -797,26 +799,27 @@ fn concurrent_writers_to_one_folder_one_refuses() {
             .spawn()
             .unwrap()
     };
-    let (a, b) = (spawn(), spawn());
-    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
-    let ok = [a.status.success(), b.status.success()];
-    if ok == [true, true] {
-        // the first finished before the second began: both folders were whole in turn
+    for _round in 0..3 {
+        let children: Vec<_> = (0..4).map(|_| spawn()).collect();
+        let outputs: Vec<_> = children
+            .into_iter()
+            .map(|c| c.wait_with_output().unwrap())
+            .collect();
+        assert!(outputs.iter().any(|o| o.status.success()), "none completed");
+        for o in outputs.iter().filter(|o| !o.status.success()) {
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(
+                err.contains("is writing") && o.status.code() == Some(1),
+                "a refused writer says why: {err}"
+            );
+        }
         assert_whole(&out);
-        return;
+        assert_eq!(
+            beside(&dir, "run"),
+            Vec::<String>::new(),
+            "lock or staging left"
+        );
     }
-    assert_eq!(
-        ok.iter().filter(|&&o| o).count(),
-        1,
-        "exactly one completes"
-    );
-    let loser = if ok[0] { &b } else { &a };
-    let err = String::from_utf8_lossy(&loser.stderr);
-    assert!(
-        err.contains("is writing") && loser.status.code() == Some(1),
-        "{err}"
-    );
-    assert_whole(&out);
 }
 
 /// An output folder that is a symbolic link is refused, and nothing is written through it.

@@ -232,6 +232,7 @@
         ...run.robot.anchors.map((_, k) => "tension_cmd_" + (k + 1))]),
     };
     $("scrub").max = Math.max(0, length() - 1);
+    $("legend").textContent = `cables coloured and thickened by tension (blue: tau_min = ${run.robot.tension_min} N, red: tau_max = ${run.robot.tension_max} N); grey band: the dead zone (${view.run.dead_zone_m} m) around the desired path; black: the path so far in this cycle`;
     cycles();
     summaryTable(run.summary);
     buildPlots();
@@ -251,7 +252,11 @@
       $("scrub").max = Math.max(0, length() - 1);
       if (c.cycle.length === 1 || $("cycle").options.length !== new Set(c.cycle).size) cycles();
       if (follow) setIndex(length() - 1);
-      $("counters").textContent = `${view.samples} updates, t = ${row.t.toFixed(2)} s`;
+      let text = `${view.samples} updates, t = ${row.t.toFixed(2)} s`;
+      if (row.sequence !== undefined && row.sequence !== null) text += `, robot packet ${row.sequence}`;
+      if (typeof row.compute_us === "number") text += `, compute ${row.compute_us.toFixed(1)} us`;
+      if (typeof row.round_trip_us === "number") text += `, round trip ${row.round_trip_us.toFixed(0)} us`;
+      $("counters").textContent = text;
       if (!pendingPlot) { pendingPlot = true; setTimeout(() => { pendingPlot = false; refreshPlots(true); }, 200); }
     });
     source.addEventListener("end", (ev) => {

@@ -67,11 +67,11 @@ impl Robot {
     /// A robot from a TOML file's path, or from TOML text (`cdpr-aan robot` prints one).
     #[staticmethod]
     fn from_toml(path_or_text: &str) -> PyResult<Self> {
-        let path = std::path::Path::new(path_or_text);
-        let file = if !path_or_text.contains('\n') && path.is_file() {
-            RobotFile::load(path)
-        } else {
+        // TOML text has a line break or a `key = value`; anything else is a path
+        let file = if path_or_text.contains(['\n', '=']) {
             RobotFile::from_toml(path_or_text, "<text>")
+        } else {
+            RobotFile::load(std::path::Path::new(path_or_text))
         }
         .map_err(sim_error)?;
         with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ())).map_err(sim_error)?;
@@ -178,8 +178,9 @@ impl Robot {
     /// Tensions `(k, N)` (N) with which the cables apply each row of `wrenches` (N, N, N m)
     /// at each row of `poses` (both `(k, 3)`), within the tension limits. `method`:
     /// `"bounded"` (exact limits, least norm; default) or `"paper"` (eq. (9), 4 cables).
-    /// Rows with no admissible tensions are NaN. To hold the body still, the wrench is
-    /// `(0, m g, 0)`.
+    /// Rows with no admissible tensions are NaN; with `"paper"`, a solution clamped at a
+    /// limit is returned clamped (as the controller would send it). To hold the body still,
+    /// the wrench is `(0, m g, 0)`.
     #[pyo3(signature = (poses, wrenches, method = "bounded"))]
     fn tensions<'py>(
         &self,

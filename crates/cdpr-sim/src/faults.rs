@@ -193,6 +193,16 @@ impl FaultSection {
         Ok(())
     }
 
+    /// Whether the seed changes anything: measurement noise, dropped measurements or the
+    /// random directions of `anchor_error`. Without them every seed gives the same run.
+    pub fn is_random(&self) -> bool {
+        self.noise_position > 0.0
+            || self.noise_angle > 0.0
+            || self.noise_velocity > 0.0
+            || self.drop_probability > 0.0
+            || self.anchor_error > 0.0
+    }
+
     /// Whether any fault is on.
     pub fn any(&self) -> bool {
         let off = FaultSection {

@@ -262,6 +262,12 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         match &seeds {
             None => runs.push((s, options)),
             Some(range) => {
+                if !s.faults.is_random() {
+                    eprintln!(
+                        "warning: scenario `{}` has nothing random (no measurement noise, drops or anchor_error): every seed gives the same run (see examples/sim1-noisy.toml)",
+                        s.name
+                    );
+                }
                 for seed in range.clone() {
                     let mut r = s.clone();
                     r.faults.seed = seed;
@@ -342,8 +348,19 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         match r {
             Ok(sum) => {
                 let last = sum.last_cycle().cloned().unwrap_or_default();
+                let sup = &sum.supervisor;
+                // a held run's last cycle is the hold's, not the controller's: say so
+                let held = match (&sup.reason, sup.tripped_at_s) {
+                    (Some(reason), Some(t)) => {
+                        format!(
+                            ", supervisor {} since t = {t:.3} s ({reason})",
+                            sup.final_state
+                        )
+                    }
+                    _ => String::new(),
+                };
                 println!(
-                    "{:24} rms error {:.4} m, effort {:.3} N s, |W| {:.3}",
+                    "{:24} rms error {:.4} m, effort {:.3} N s, |W| {:.3}{held}",
                     s.name, last.rms_position_error_m, last.effort_integral, last.final_w_hat_norm
                 );
             }
