@@ -383,3 +383,161 @@ impl HeatMap {
         save_figure(self, dir, stem)
     }
 }
+
+/// A metric over a two-parameter grid (a 2-D sweep): one cell per point, coloured from the
+/// smallest to the largest value with a colour bar that says which is which, failed points
+/// grey with a cross, and one cell (the chosen optimum) outlined.
+pub struct GridChart {
+    /// Title.
+    pub title: String,
+    /// Name and values of the x parameter (columns).
+    pub x: (String, Vec<f64>),
+    /// Name and values of the y parameter (rows).
+    pub y: (String, Vec<f64>),
+    /// Values, row-major with y outer; `None` where the run failed.
+    pub values: Vec<Option<f64>>,
+    /// What the colour means, with its unit.
+    pub value_label: String,
+    /// The cell to outline, `(column, row)`.
+    pub marked: Option<(usize, usize)>,
+}
+
+impl Figure for GridChart {
+    fn size(&self) -> (u32, u32) {
+        (900, 680)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: DrawingArea<DB, Shift>) -> Result<()>
+    where
+        DB::ErrorType: 'static,
+    {
+        let err = drawing_error::<DB::ErrorType>;
+        root.fill(&WHITE).map_err(err)?;
+        let (nx, ny) = (self.x.1.len(), self.y.1.len());
+        let finite: Vec<f64> = self
+            .values
+            .iter()
+            .flatten()
+            .copied()
+            .filter(|v| v.is_finite())
+            .collect();
+        let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        let (main, bar) = root.split_horizontally(760);
+        let short = |v: f64| cdpr_core::math::Short(v).to_string();
+        let (xs, ys) = (&self.x.1, &self.y.1);
+        // a tick at a cell's centre shows its parameter value
+        let tick = |values: &[f64], v: f64| {
+            let i = v.round();
+            if (v - i).abs() < 0.01 && i >= 0.0 && (i as usize) < values.len() {
+                short(values[i as usize])
+            } else {
+                String::new()
+            }
+        };
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&self.title, ("sans-serif", 20))
+            .margin(16)
+            .x_label_area_size(50)
+            .y_label_area_size(80)
+            .build_cartesian_2d(-0.5..nx as f64 - 0.5, -0.5..ny as f64 - 0.5)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_labels(nx.min(12))
+            .y_labels(ny.min(12))
+            .x_label_formatter(&|v| tick(xs, *v))
+            .y_label_formatter(&|v| tick(ys, *v))
+            .x_desc(&self.x.0)
+            .y_desc(&self.y.0)
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 16))
+            .draw()
+            .map_err(err)?;
+        for (k, v) in self.values.iter().enumerate() {
+            let (i, j) = ((k % nx) as f64, (k / nx) as f64);
+            let cell = [(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)];
+            match v {
+                Some(v) if v.is_finite() => {
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            cell,
+                            colormap((v - lo) / span).filled(),
+                        )))
+                        .map_err(err)?;
+                    let text_colour = if (v - lo) / span > 0.6 { BLACK } else { WHITE };
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            short(*v),
+                            (i - 0.3, j + 0.05),
+                            ("sans-serif", 13).into_font().color(&text_colour),
+                        )))
+                        .map_err(err)?;
+                }
+                _ => {
+                    chart
+                        .draw_series(std::iter::once(Rectangle::new(
+                            cell,
+                            RGBColor(200, 200, 200).filled(),
+                        )))
+                        .map_err(err)?;
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            "failed",
+                            (i - 0.2, j + 0.05),
+                            ("sans-serif", 13).into_font().color(&BLACK),
+                        )))
+                        .map_err(err)?;
+                }
+            }
+        }
+        if let Some((i, j)) = self.marked {
+            let (i, j) = (i as f64, j as f64);
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(i - 0.48, j - 0.48), (i + 0.48, j + 0.48)],
+                    RED.stroke_width(4),
+                )))
+                .map_err(err)?;
+        }
+        // the colour bar: what the colours mean
+        let mut scale = ChartBuilder::on(&bar)
+            .margin_top(60)
+            .margin_bottom(66)
+            .margin_right(8)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..1.0, lo..(lo + span))
+            .map_err(err)?;
+        scale
+            .configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_labels(6)
+            .y_label_formatter(&|v| short(*v))
+            .y_desc(&self.value_label)
+            .label_style(("sans-serif", 13))
+            .axis_desc_style(("sans-serif", 14))
+            .draw()
+            .map_err(err)?;
+        scale
+            .draw_series((0..64).map(|k| {
+                let (a, b) = (k as f64 / 64.0, (k + 1) as f64 / 64.0);
+                Rectangle::new(
+                    [(0.0, lo + a * span), (1.0, lo + b * span)],
+                    colormap((a + b) / 2.0).filled(),
+                )
+            }))
+            .map_err(err)?;
+        root.present().map_err(err)?;
+        Ok(())
+    }
+}
+
+impl GridChart {
+    /// Writes `<stem>.png` and `<stem>.svg` in `dir`.
+    pub fn save(&self, dir: &Path, stem: &str) -> Result<()> {
+        save_figure(self, dir, stem)
+    }
+}

@@ -122,12 +122,7 @@ pub fn ability_curve(out: &Path) -> Result<Vec<SweepPoint>> {
         &out.join("sim1").join("weights.csv"),
         base.controller.config().neurons(),
     )?;
-    let params = [ParamRange {
-        key: "subject.ability".into(),
-        start: 0.0,
-        stop: 1.0,
-        count: 11,
-    }];
+    let params = [ParamRange::parse("subject.ability=0:1:11")?];
     let options = RunOptions {
         cycles: Some(3),
         initial_weights: Some(w),

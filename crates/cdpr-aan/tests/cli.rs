@@ -947,3 +947,73 @@ fn record_every_and_compress_shape_the_time_series() {
     assert_eq!(unzipped, text);
     assert!(!gz.join("timeseries.csv").exists());
 }
+
+/// A 4 x 4 sweep of a factor on the vector Kp and log-spaced gamma, with an optimum under a
+/// constraint: heat maps, the best point named (and in best.json), and a constraint no point
+/// meets said so.
+#[test]
+fn a_two_parameter_sweep_draws_heat_maps_and_names_the_best_point() {
+    let dir = scratch("sweep2");
+    let out = dir.join("grid");
+    let args = |constraint: &str| {
+        vec![
+            "sweep".to_string(),
+            "sim1".into(),
+            "--cycles".into(),
+            "2".into(),
+            "--scale".into(),
+            "controller.kp=0.5:2:4".into(),
+            "--param".into(),
+            "controller.gamma=log:60:480:4".into(),
+            "--minimize".into(),
+            "effort_integral".into(),
+            "--subject-to".into(),
+            constraint.into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
+    let run = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        cdpr(&a)
+    };
+    let o = run(args("rms_position_error_m<=0.3"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(text.contains("best point: controller.gamma = "), "{text}");
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 17, "a 4 x 4 grid");
+    assert!(csv.starts_with("controller.gamma,controller.kp*,"));
+    for f in ["effort_integral.png", "rms_position_error_m.svg"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let best: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("best.json")).unwrap()).unwrap();
+    let chosen = best["best"]["metrics"]["effort_integral"].as_f64().unwrap();
+    // it is the smallest effort among the rows that meet the constraint
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let (e, r) = (
+        header.iter().position(|h| *h == "effort_integral").unwrap(),
+        header
+            .iter()
+            .position(|h| *h == "rms_position_error_m")
+            .unwrap(),
+    );
+    let smallest = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect::<Vec<_>>())
+        .filter(|f| f[r].parse::<f64>().unwrap() <= 0.3)
+        .map(|f| f[e].parse::<f64>().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert_eq!(chosen, smallest);
+    let o = run(args("rms_position_error_m<=0.0001"));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("no point meets rms_position_error_m <= 0.0001"),
+        "{text}"
+    );
+    let o = run(args("no_such_metric<=1"));
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is not a metric of a cycle"));
+}

@@ -52,9 +52,9 @@ pub fn cross_z(a: &Vector2, b: &Vector2) -> Real {
 }
 
 /// A number as messages print it: short and exact enough to find in a file. Plain decimal
-/// when that is at most 12 characters and the magnitude in [1e-4, 1e12) (`0.001`, `400`); otherwise six significant digits
-/// for magnitudes in [1e-3, 1e7) (`0.217346`), and scientific notation beyond (`1e-300`,
-/// `3e300`, `1.2346e-7`). Allocation-free.
+/// when that is at most 12 characters and the magnitude is in [1e-4, 1e12) (`0.001`,
+/// `400`); otherwise six significant digits for magnitudes in [1e-3, 1e7) (`0.217346`),
+/// and scientific notation beyond (`1e-300`, `3e300`, `1.2346e-7`). Allocation-free.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Short(pub Real);
 

@@ -595,9 +595,23 @@ impl Scenario {
         Ok(traj)
     }
 
-    /// Sets a numeric (or string, or boolean) key by its dotted name, e.g.
-    /// `subject.ability`, re-validating the result. Used by sweeps.
+    /// Sets a numeric key by its dotted name, e.g. `subject.ability`, re-validating the
+    /// result. Used by sweeps; see [`Scenario::with_param`] for vector keys and factors.
     pub fn with_value(&self, key: &str, value: Real) -> Result<Self, SimError> {
+        self.with_param(key, None, crate::sweep::Operation::Set, value)
+    }
+
+    /// Sets (or, with [`Operation::Scale`](crate::sweep::Operation), multiplies) the numeric
+    /// key `key`, or its component `index` when it is a vector (`controller.kp`, index 0
+    /// for x), re-validating the result. Scaling a vector multiplies every component.
+    pub fn with_param(
+        &self,
+        key: &str,
+        index: Option<usize>,
+        operation: crate::sweep::Operation,
+        value: Real,
+    ) -> Result<Self, SimError> {
+        use crate::sweep::Operation;
         let mut doc = toml::Table::try_from(self).map_err(|e| field_error(key, e.to_string()))?;
         let parts: Vec<&str> = key.split('.').collect();
         let (last, parents) = parts
@@ -610,20 +624,67 @@ impl Scenario {
                 .and_then(|v| v.as_table_mut())
                 .ok_or_else(|| field_error(key, format!("no section `{p}`")))?;
         }
-        let new = match table.get(*last) {
-            Some(toml::Value::Integer(_)) => {
-                if value.fract() != 0.0 {
+        let number = |old: Option<&toml::Value>| -> Result<toml::Value, SimError> {
+            match (old, operation) {
+                (Some(toml::Value::Integer(_)), Operation::Set) => {
+                    if value.fract() != 0.0 || value.abs() > 9e15 {
+                        return Err(field_error(
+                            key,
+                            format!("{} is invalid: expected a whole number", Short(value)),
+                        ));
+                    }
+                    Ok(toml::Value::Integer(value as i64))
+                }
+                (Some(toml::Value::Integer(_)), Operation::Scale) => Err(field_error(
+                    key,
+                    "is a whole number: set it (KEY=...) rather than scale it",
+                )),
+                (Some(toml::Value::Float(_)), Operation::Set) => Ok(toml::Value::Float(value)),
+                (Some(toml::Value::Float(x)), Operation::Scale) => {
+                    Ok(toml::Value::Float(x * value))
+                }
+                (None, Operation::Set) if matches!(*last, "period") => {
+                    Ok(toml::Value::Float(value))
+                }
+                (Some(_), _) => Err(field_error(key, "is not a numeric key")),
+                (None, _) => Err(field_error(key, "no such key")),
+            }
+        };
+        let new = match (table.get(*last), index) {
+            (Some(toml::Value::Array(items)), Some(i)) => {
+                if i >= items.len() {
                     return Err(field_error(
                         key,
-                        format!("{} is invalid: expected a whole number", Short(value)),
+                        format!(
+                            "has {} components (index 0 to {}), not {i}",
+                            items.len(),
+                            items.len().saturating_sub(1)
+                        ),
                     ));
                 }
-                toml::Value::Integer(value as i64)
+                let mut items = items.clone();
+                items[i] = number(items.get(i))?;
+                toml::Value::Array(items)
             }
-            Some(toml::Value::Float(_)) => toml::Value::Float(value),
-            None if matches!(*last, "period") => toml::Value::Float(value),
-            Some(_) => return Err(field_error(key, "is not a numeric key")),
-            None => return Err(field_error(key, "no such key")),
+            (Some(toml::Value::Array(items)), None) if operation == Operation::Scale => {
+                toml::Value::Array(
+                    items
+                        .iter()
+                        .map(|v| number(Some(v)))
+                        .collect::<Result<_, _>>()?,
+                )
+            }
+            (Some(toml::Value::Array(items)), None) => {
+                return Err(field_error(
+                    key,
+                    format!(
+                        "is a vector of {}: sweep one component ({key}[0]=...) or scale it ({key}*=...)",
+                        items.len()
+                    ),
+                ));
+            }
+            (_, Some(_)) => return Err(field_error(key, "is not a vector: drop the [index]")),
+            (old, None) => number(old)?,
         };
         table.insert(last.to_string(), new);
         let mut s: Self = doc.try_into().map_err(|e: toml::de::Error| {

@@ -1,4 +1,5 @@
-//! Parameter sweeps: any numeric scenario key over a grid, optionally with both laws.
+//! Parameter sweeps: any numeric scenario key, one component of a vector key, or a factor
+//! on either, over a grid of linear or log-spaced values, optionally with both laws.
 
 use crate::batch::run_batch;
 use crate::metrics::CycleMetrics;
@@ -7,27 +8,66 @@ use crate::scenario::LawName;
 use crate::{Scenario, SimError};
 use serde::Serialize;
 
-/// `KEY=START:STOP:COUNT`, e.g. `subject.ability=0:1:11`.
+/// What a sweep does to its key at each value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Operation {
+    /// Sets the key (or one component of a vector key) to the value.
+    Set,
+    /// Multiplies the key (a number, or every component of a vector, keeping their ratios)
+    /// by the value.
+    Scale,
+}
+
+/// One axis of a sweep: `KEY=RANGE` sets the key, `KEY[i]=RANGE` one component of a vector
+/// key, `KEY*=RANGE` scales it. `RANGE` is `START:STOP:COUNT` (evenly spaced) or
+/// `log:START:STOP:COUNT` (log-spaced, both ends > 0). E.g. `subject.ability=0:1:11`,
+/// `controller.kp[0]=10:200:11`, `controller.kp*=0.5:2:4`, `controller.gamma=log:60:480:4`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ParamRange {
-    /// Dotted scenario key.
+    /// Dotted scenario key, without a component index.
     pub key: String,
+    /// The component of a vector key, from 0.
+    pub index: Option<usize>,
+    /// Set or scale.
+    pub operation: Operation,
     /// First value.
     pub start: f64,
     /// Last value.
     pub stop: f64,
     /// Number of values (>= 1).
     pub count: usize,
+    /// Log-spaced values.
+    pub log: bool,
 }
 
 impl ParamRange {
-    /// Parses `KEY=START:STOP:COUNT`.
+    /// Parses `KEY=RANGE`, `KEY[i]=RANGE` or `KEY*=RANGE` (see [`ParamRange`]).
     pub fn parse(s: &str) -> Result<Self, SimError> {
         let bad = |m: &str| SimError::Config {
-            field: s.to_string(),
-            message: format!("is not KEY=START:STOP:COUNT ({m})"),
+            field: s.chars().take(80).collect(),
+            message: format!("is not KEY=START:STOP:COUNT, KEY[i]=... or KEY*=... ({m})"),
         };
-        let (key, range) = s.split_once('=').ok_or_else(|| bad("no `=`"))?;
+        let (left, range) = s.split_once('=').ok_or_else(|| bad("no `=`"))?;
+        let (left, operation) = match left.strip_suffix('*') {
+            Some(k) => (k, Operation::Scale),
+            None => (left, Operation::Set),
+        };
+        let left = left.trim();
+        let (key, index) = match left.strip_suffix(']').and_then(|l| l.split_once('[')) {
+            Some((k, i)) => (
+                k,
+                Some(
+                    i.trim()
+                        .parse::<usize>()
+                        .map_err(|_| bad("the component index must be a whole number, from 0"))?,
+                ),
+            ),
+            None => (left, None),
+        };
+        let (log, range) = match range.trim().strip_prefix("log:") {
+            Some(r) => (true, r),
+            None => (false, range),
+        };
         let parts: Vec<&str> = range.split(':').collect();
         if parts.len() != 3 {
             return Err(bad("expected three numbers separated by `:`"));
@@ -37,7 +77,12 @@ impl ParamRange {
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| bad(&format!("`{p}` is not a finite number")))
+                .ok_or_else(|| {
+                    bad(&format!(
+                        "`{}` is not a finite number",
+                        p.chars().take(30).collect::<String>()
+                    ))
+                })
         };
         let count: usize = parts[2]
             .trim()
@@ -46,22 +91,72 @@ impl ParamRange {
         if count == 0 {
             return Err(bad("COUNT must be at least 1"));
         }
+        let (start, stop) = (num(parts[0])?, num(parts[1])?);
+        if log && !(start > 0.0 && stop > 0.0) {
+            return Err(bad("a log range needs START > 0 and STOP > 0"));
+        }
         Ok(Self {
             key: key.trim().to_string(),
-            start: num(parts[0])?,
-            stop: num(parts[1])?,
+            index,
+            operation,
+            start,
+            stop,
             count,
+            log,
         })
     }
 
-    /// The values, evenly spaced.
+    /// How the axis is named in tables: `controller.kp[0]`, `controller.kp*` (a factor).
+    pub fn label(&self) -> String {
+        let mut l = self.key.clone();
+        if let Some(i) = self.index {
+            l.push_str(&format!("[{i}]"));
+        }
+        if self.operation == Operation::Scale {
+            l.push('*');
+        }
+        l
+    }
+
+    /// How the axis is named on a figure: the label, or `factor on KEY` for a scale.
+    pub fn axis_title(&self) -> String {
+        match self.operation {
+            Operation::Scale => format!("factor on {}", self.key),
+            Operation::Set => self.label(),
+        }
+    }
+
+    /// The values, evenly (or log-) spaced, rounded to 12 significant digits so that
+    /// `0:1:6` gives `0.6`, not `0.6000000000000001`.
     pub fn values(&self) -> Vec<f64> {
         if self.count == 1 {
             return vec![self.start];
         }
+        let round = |v: f64| {
+            if v == 0.0 || !v.is_finite() {
+                return v;
+            }
+            let digits = 11 - v.abs().log10().floor() as i32;
+            let scale = 10f64.powi(digits.clamp(-300, 300));
+            let r = (v * scale).round() / scale;
+            if r.is_finite() { r } else { v }
+        };
         (0..self.count)
-            .map(|i| self.start + (self.stop - self.start) * i as f64 / (self.count - 1) as f64)
+            .map(|i| {
+                let f = i as f64 / (self.count - 1) as f64;
+                if self.log {
+                    (self.start.ln() + (self.stop.ln() - self.start.ln()) * f).exp()
+                } else {
+                    self.start + (self.stop - self.start) * f
+                }
+            })
+            .map(round)
             .collect()
+    }
+
+    /// `base` with this axis at `value`.
+    pub fn apply(&self, base: &Scenario, value: f64) -> Result<Scenario, SimError> {
+        base.with_param(&self.key, self.index, self.operation, value)
     }
 }
 
@@ -92,8 +187,8 @@ pub fn grid(
         for (vals, s) in &points {
             for v in p.values() {
                 let mut vals = vals.clone();
-                vals.push((p.key.clone(), v));
-                next.push((vals, s.with_value(&p.key, v)?));
+                vals.push((p.label(), v));
+                next.push((vals, p.apply(s, v)?));
             }
         }
         points = next;

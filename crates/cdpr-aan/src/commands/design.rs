@@ -3,7 +3,7 @@
 use super::parse_triple;
 use crate::manifest::{self, Started};
 use crate::output::{OutputFolder, progress, write_atomic};
-use crate::plot::{Chart, HeatMap, Series};
+use crate::plot::{Chart, GridChart, HeatMap, Series};
 use anyhow::{Context, Result, bail};
 use cdpr_core::controller::Controller;
 use cdpr_core::math::Wrench;
@@ -228,10 +228,23 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
 pub struct SweepArgs {
     /// Base scenario: built-in name or TOML file.
     scenario: String,
-    /// KEY=START:STOP:COUNT for any numeric scenario key, e.g. subject.ability=0:1:11.
-    /// Repeat for a grid.
-    #[arg(long = "param", required = true, value_name = "KEY=START:STOP:COUNT")]
+    /// KEY=START:STOP:COUNT for any numeric scenario key (subject.ability=0:1:11), KEY[i]=...
+    /// for one component of a vector key (controller.kp[0]=10:200:11); `log:START:STOP:COUNT`
+    /// for log-spaced values. Repeat for a grid.
+    #[arg(long = "param", value_name = "KEY=START:STOP:COUNT")]
     params: Vec<String>,
+    /// KEY=START:STOP:COUNT of factors on a key: a vector is multiplied whole, keeping the
+    /// ratios of its components (controller.kp=0.5:2:4). Repeat for a grid.
+    #[arg(long = "scale", value_name = "KEY=START:STOP:COUNT")]
+    scales: Vec<String>,
+    /// Report the point with the smallest value of this last-cycle metric (a key of a cycle
+    /// in summary.json, e.g. effort_integral), among those that meet every --subject-to.
+    #[arg(long, value_name = "METRIC")]
+    minimize: Option<String>,
+    /// A constraint on a last-cycle metric for --minimize, e.g. "rms_position_error_m<=0.03"
+    /// (<=, >=, < or >). Repeat for several.
+    #[arg(long = "subject-to", value_name = "METRIC<=VALUE")]
+    subject_to: Vec<String>,
     /// Run every point with both the AAN (10) and the PD-type (23) law.
     #[arg(long)]
     compare_law: bool,
@@ -277,11 +290,29 @@ const METRICS: [MetricColumn; 6] = [
 pub fn sweep(args: SweepArgs) -> Result<()> {
     let base = Scenario::resolve(&args.scenario)?;
     cdpr_sim::run::preflight(&base)?;
-    let params: Vec<ParamRange> = args
+    let mut params: Vec<ParamRange> = args
         .params
         .iter()
         .map(|p| ParamRange::parse(p))
         .collect::<Result<_, _>>()?;
+    for s in &args.scales {
+        let (key, range) = s
+            .split_once('=')
+            .with_context(|| format!("--scale `{s}` must be KEY=START:STOP:COUNT"))?;
+        params.push(ParamRange::parse(&format!("{key}*={range}"))?);
+    }
+    if params.is_empty() {
+        bail!("give at least one --param or --scale, e.g. --param subject.ability=0:1:11");
+    }
+    let objective = match &args.minimize {
+        Some(m) => Some(Objective::parse(m, &args.subject_to)?),
+        None if !args.subject_to.is_empty() => {
+            bail!(
+                "--subject-to needs --minimize METRIC: what to choose among the points that meet it"
+            )
+        }
+        None => None,
+    };
     let out = args
         .out
         .clone()
@@ -326,8 +357,18 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         &out.join("sweep.csv"),
         sweep_csv(&params, &points).as_bytes(),
     )?;
+    let best = objective.as_ref().map(|o| o.choose(&points));
+    if params.len() == 2 {
+        grid_charts(&out, &params, &points, best.as_ref().and_then(|b| b.index))?;
+    }
+    if let (Some(o), Some(b)) = (&objective, &best) {
+        write_atomic(
+            &out.join("best.json"),
+            serde_json::to_string_pretty(&o.report(b, &points))?.as_bytes(),
+        )?;
+    }
     if params.len() == 1 {
-        let key = &params[0].key;
+        let key = &params[0].axis_title();
         let laws: Vec<&str> = if args.compare_law {
             vec!["aan", "pd"]
         } else {
@@ -361,6 +402,9 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         options.initial_weights.as_deref(),
         &[
             ("params", serde_json::json!(args.params)),
+            ("scales", serde_json::json!(args.scales)),
+            ("minimize", serde_json::json!(args.minimize)),
+            ("subject_to", serde_json::json!(args.subject_to)),
             ("compare_law", serde_json::json!(args.compare_law)),
         ],
     )?;
@@ -371,6 +415,9 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     folder.publish()?;
     let failed = points.iter().filter(|p| p.result.is_err()).count();
     print!("{}", sweep_csv(&params, &points));
+    if let (Some(o), Some(b)) = (&objective, &best) {
+        println!("{}", o.sentence(b, &points));
+    }
     println!(
         "{} runs ({failed} failed) in {:.2} s; sweep.csv and plots in {}",
         points.len(),
@@ -380,10 +427,223 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     Ok(())
 }
 
+/// A last-cycle metric of a point by its summary.json name.
+fn metric(m: &cdpr_sim::metrics::CycleMetrics, name: &str) -> Option<f64> {
+    serde_json::to_value(m).ok()?.get(name)?.as_f64()
+}
+
+/// `--minimize METRIC --subject-to ...`.
+struct Objective {
+    metric: String,
+    constraints: Vec<(String, &'static str, f64)>,
+}
+
+/// The chosen point: its index in the sweep, or none that meets the constraints.
+struct Best {
+    index: Option<usize>,
+    feasible: usize,
+}
+
+impl Objective {
+    fn parse(metric: &str, constraints: &[String]) -> Result<Self> {
+        let known = serde_json::to_value(cdpr_sim::metrics::CycleMetrics::default())?;
+        let check = |name: &str, what: &str| -> Result<()> {
+            if known
+                .get(name)
+                .and_then(serde_json::Value::as_f64)
+                .is_none()
+            {
+                let names: Vec<&str> = known
+                    .as_object()
+                    .map(|o| {
+                        o.iter()
+                            .filter(|(_, v)| v.is_number())
+                            .map(|(k, _)| k.as_str())
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                bail!(
+                    "{what} `{name}` is not a metric of a cycle: one of {}",
+                    names.join(", ")
+                );
+            }
+            Ok(())
+        };
+        check(metric, "--minimize")?;
+        let mut parsed = Vec::new();
+        for c in constraints {
+            let op = ["<=", ">=", "<", ">"]
+                .into_iter()
+                .find(|op| c.contains(op))
+                .with_context(|| {
+                    format!("--subject-to `{c}` must be METRIC<=VALUE (or >=, <, >)")
+                })?;
+            let (name, value) = c.split_once(op).unwrap_or_default();
+            let (name, value) = (name.trim(), value.trim());
+            check(name, "--subject-to")?;
+            let v: f64 = value
+                .parse()
+                .ok()
+                .filter(|v: &f64| v.is_finite())
+                .with_context(|| format!("--subject-to `{c}`: `{value}` is not a finite number"))?;
+            parsed.push((name.to_string(), op, v));
+        }
+        Ok(Self {
+            metric: metric.to_string(),
+            constraints: parsed,
+        })
+    }
+
+    fn meets(&self, m: &cdpr_sim::metrics::CycleMetrics) -> bool {
+        self.constraints.iter().all(|(name, op, v)| {
+            metric(m, name).is_some_and(|x| match *op {
+                "<=" => x <= *v,
+                ">=" => x >= *v,
+                "<" => x < *v,
+                _ => x > *v,
+            })
+        })
+    }
+
+    fn choose(&self, points: &[SweepPoint]) -> Best {
+        let mut best: Option<(usize, f64)> = None;
+        let mut feasible = 0;
+        for (k, p) in points.iter().enumerate() {
+            let Ok(m) = &p.result else { continue };
+            if !self.meets(m) {
+                continue;
+            }
+            feasible += 1;
+            if let Some(v) = metric(m, &self.metric).filter(|v| v.is_finite())
+                && best.is_none_or(|(_, b)| v < b)
+            {
+                best = Some((k, v));
+            }
+        }
+        Best {
+            index: best.map(|(k, _)| k),
+            feasible,
+        }
+    }
+
+    fn constraint_text(&self) -> String {
+        if self.constraints.is_empty() {
+            return "no constraint".into();
+        }
+        self.constraints
+            .iter()
+            .map(|(n, op, v)| format!("{n} {op} {v}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    fn sentence(&self, best: &Best, points: &[SweepPoint]) -> String {
+        match best.index {
+            None => format!(
+                "no point meets {} (0 of {} runs): nothing to choose; widen the ranges or relax the constraints",
+                self.constraint_text(),
+                points.len()
+            ),
+            Some(k) => {
+                let p = &points[k];
+                let at: Vec<String> = p.values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                let value = p
+                    .result
+                    .as_ref()
+                    .ok()
+                    .and_then(|m| metric(m, &self.metric))
+                    .unwrap_or(f64::NAN);
+                format!(
+                    "best point: {} (law {}): {} = {value}, the smallest of the {} of {} runs that meet {}",
+                    at.join(", "),
+                    p.law,
+                    self.metric,
+                    best.feasible,
+                    points.len(),
+                    self.constraint_text()
+                )
+            }
+        }
+    }
+
+    fn report(&self, best: &Best, points: &[SweepPoint]) -> serde_json::Value {
+        serde_json::json!({
+            "minimize": self.metric,
+            "subject_to": self.constraints.iter().map(|(n, op, v)| format!("{n}{op}{v}")).collect::<Vec<_>>(),
+            "feasible_points": best.feasible,
+            "points": points.len(),
+            "best": best.index.map(|k| {
+                let p = &points[k];
+                serde_json::json!({
+                    "values": p.values.iter().map(|(n, v)| (n.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
+                    "law": p.law,
+                    "metrics": p.result.as_ref().ok(),
+                })
+            }),
+            "sentence": self.sentence(best, points),
+        })
+    }
+}
+
+/// Heat maps of every metric over a 2-D sweep (one per law), the chosen point outlined.
+fn grid_charts(
+    out: &std::path::Path,
+    params: &[ParamRange],
+    points: &[SweepPoint],
+    best: Option<usize>,
+) -> Result<()> {
+    let (xs, ys) = (params[0].values(), params[1].values());
+    let mut laws: Vec<&str> = points.iter().map(|p| p.law.as_str()).collect();
+    laws.dedup();
+    laws.sort_unstable();
+    laws.dedup();
+    for law in &laws {
+        // points are in grid order: the first parameter outer, the second inner
+        let of_law: Vec<(usize, &SweepPoint)> = points
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| p.law == *law)
+            .collect();
+        for (col, label, get) in METRICS {
+            let mut values = vec![None; xs.len() * ys.len()];
+            let mut marked = None;
+            for (n, (k, p)) in of_law.iter().enumerate() {
+                let (i, j) = (n / ys.len(), n % ys.len());
+                values[j * xs.len() + i] = p.result.as_ref().ok().map(get);
+                if best == Some(*k) {
+                    marked = Some((i, j));
+                }
+            }
+            let suffix = if laws.len() > 1 {
+                format!("_{law}")
+            } else {
+                String::new()
+            };
+            GridChart {
+                title: format!(
+                    "{label}, last cycle ({law} law){}",
+                    if marked.is_some() {
+                        "; red: the chosen point"
+                    } else {
+                        ""
+                    }
+                ),
+                x: (params[0].axis_title(), xs.clone()),
+                y: (params[1].axis_title(), ys.clone()),
+                values,
+                value_label: label.to_string(),
+                marked,
+            }
+            .save(out, &format!("{col}{suffix}"))?;
+        }
+    }
+    Ok(())
+}
+
 fn sweep_csv(params: &[ParamRange], points: &[SweepPoint]) -> String {
     let mut s = String::new();
     for p in params {
-        let _ = write!(s, "{},", p.key);
+        let _ = write!(s, "{},", p.label());
     }
     s.push_str("law,status");
     for (col, _, _) in METRICS {

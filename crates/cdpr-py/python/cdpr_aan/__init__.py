@@ -113,7 +113,9 @@ def sweep(
     compare_law: bool = False,
     cycles: int | None = None,
 ) -> list[dict[str, Any]]:
-    """A grid like ``cdpr-aan sweep``: ``params`` as ``"key=start:stop:count"``.
+    """A grid like ``cdpr-aan sweep``: ``params`` as ``"key=start:stop:count"``,
+    ``"key[i]=..."`` (one component of a vector key), ``"key*=..."`` (factors on a key) and
+    ``log:start:stop:count`` ranges (docs/scenario.md, Sweeps).
 
     Returns one dict per point: ``values`` (key to value), ``law``, and ``metrics`` (the
     last cycle's) or ``error``.

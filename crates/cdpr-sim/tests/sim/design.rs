@@ -131,3 +131,50 @@ fn ability_sweep_shows_assist_as_needed() {
     );
     assert!(started.elapsed().as_secs_f64() < 60.0);
 }
+
+#[test]
+fn sweeps_reach_vector_components_factors_and_log_ranges() {
+    use cdpr_sim::sweep::Operation;
+    let base = Scenario::builtin("sim1").unwrap();
+    // one component of a vector key: the others stay
+    let p = ParamRange::parse("controller.kp[0]=10:200:3").unwrap();
+    assert_eq!(
+        (p.index, p.operation, p.label()),
+        (Some(0), Operation::Set, "controller.kp[0]".to_string())
+    );
+    let s = p.apply(&base, 10.0).unwrap();
+    assert_eq!(
+        s.controller.kp,
+        [10.0, base.controller.kp[1], base.controller.kp[2]]
+    );
+    // a factor on a vector keeps the ratios of its components (kp mixes N and N m)
+    let p = ParamRange::parse("controller.kp*=0.5:2:4").unwrap();
+    let s = p.apply(&base, 2.0).unwrap();
+    assert_eq!(s.controller.kp, base.controller.kp.map(|k| 2.0 * k));
+    // log-spaced, and evenly spaced values without binary noise (0.6, not 0.6000000000000001)
+    let p = ParamRange::parse("controller.gamma=log:60:480:4").unwrap();
+    assert_eq!(p.values(), vec![60.0, 120.0, 240.0, 480.0]);
+    assert_eq!(
+        ParamRange::parse("subject.ability=0:1:6").unwrap().values()[3],
+        0.6
+    );
+    // what cannot work says so
+    let err = |s: &str| {
+        ParamRange::parse(s)
+            .and_then(|p| p.apply(&base, 1.0))
+            .unwrap_err()
+            .to_string()
+    };
+    assert!(
+        err("controller.kp[3]=1:2:2").contains("has 3 components"),
+        "{}",
+        err("controller.kp[3]=1:2:2")
+    );
+    assert!(err("controller.kp=1:2:2").contains("sweep one component"));
+    assert!(err("controller.neurons*=1:2:2").contains("whole number"));
+    assert!(err("controller.eta[0]=1:2:2").contains("not a vector"));
+    assert!(
+        ParamRange::parse("controller.gamma=log:0:1:3").is_err(),
+        "log needs > 0"
+    );
+}
