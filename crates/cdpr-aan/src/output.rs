@@ -184,6 +184,21 @@ impl OutputFolder {
         self.staging.as_deref().unwrap_or(&self.target)
     }
 
+    /// The error of an interrupted run: the staging folder goes (with `self`) and the
+    /// target is unchanged.
+    pub fn unchanged(self) -> anyhow::Error {
+        anyhow::anyhow!("interrupted: {} is unchanged", self.target.display())
+    }
+
+    /// [`OutputFolder::publish`], unless Ctrl-C was pressed: then nothing is published and
+    /// the error says the target is unchanged. (`serve` publishes an interrupted session.)
+    pub fn publish_unless_interrupted(self) -> Result<()> {
+        if interrupted() {
+            return Err(self.unchanged());
+        }
+        self.publish()
+    }
+
     /// Moves the complete staging folder into place (the old folder, if any, is replaced
     /// in one rename after being moved aside).
     pub fn publish(mut self) -> Result<()> {

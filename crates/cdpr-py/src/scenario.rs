@@ -40,42 +40,16 @@ impl Scenario {
     /// A copy with dotted keys set, e.g. `{"controller.rho": 0.1, "subject.kind": "able"}`.
     /// The result is validated as a whole; the error names the key.
     fn with_values(&self, values: &Bound<'_, PyDict>) -> PyResult<Self> {
-        let mut doc =
-            toml::Table::try_from(&self.inner).map_err(|e| error(Kind::Config, e.to_string()))?;
+        let mut edits = Vec::with_capacity(values.len());
         for (k, v) in values.iter() {
             let key: String = k.extract()?;
             let value = crate::controller::to_toml(&key, &v)?;
-            let parts: Vec<&str> = key.split('.').collect();
-            let (last, parents) = parts
-                .split_last()
-                .ok_or_else(|| error(Kind::Config, "an empty key"))?;
-            let mut t = &mut doc;
-            for p in parents {
-                t = t
-                    .entry(p.to_string())
-                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                    .as_table_mut()
-                    .ok_or_else(|| {
-                        error(Kind::Config, format!("`{key}`: `{p}` is not a section"))
-                    })?;
-            }
-            let value = match (t.get(*last), value) {
-                // a whole number where the file has a decimal number
-                (Some(toml::Value::Float(_)), toml::Value::Integer(i)) => {
-                    toml::Value::Float(i as f64)
-                }
-                (_, v) => v,
-            };
-            t.insert(last.to_string(), value);
+            edits.push((key, value));
         }
-        let text = toml::to_string(&doc).map_err(|e| error(Kind::Config, e.to_string()))?;
-        cdpr_sim::Scenario::from_toml(&text, "with_values", &self.inner.base_dir)
+        self.inner
+            .with_values(&edits)
             .map(|inner| Self { inner })
-            .map_err(|e| match e {
-                // a value of the wrong type or length: the caller's value, not a file
-                SimError::File { message, .. } => error(Kind::Config, message),
-                other => sim_error(other),
-            })
+            .map_err(sim_error)
     }
 
     /// The scenario as TOML, every key.

@@ -612,18 +612,6 @@ impl Scenario {
         value: Real,
     ) -> Result<Self, SimError> {
         use crate::sweep::Operation;
-        let mut doc = toml::Table::try_from(self).map_err(|e| field_error(key, e.to_string()))?;
-        let parts: Vec<&str> = key.split('.').collect();
-        let (last, parents) = parts
-            .split_last()
-            .ok_or_else(|| field_error(key, "empty key"))?;
-        let mut table = &mut doc;
-        for p in parents {
-            table = table
-                .get_mut(*p)
-                .and_then(|v| v.as_table_mut())
-                .ok_or_else(|| field_error(key, format!("no section `{p}`")))?;
-        }
         let number = |old: Option<&toml::Value>| -> Result<toml::Value, SimError> {
             match (old, operation) {
                 (Some(toml::Value::Integer(_)), Operation::Set) => {
@@ -643,14 +631,15 @@ impl Scenario {
                 (Some(toml::Value::Float(x)), Operation::Scale) => {
                     Ok(toml::Value::Float(x * value))
                 }
-                (None, Operation::Set) if matches!(*last, "period") => {
+                (None, Operation::Set) if key.rsplit('.').next() == Some("period") => {
                     Ok(toml::Value::Float(value))
                 }
                 (Some(_), _) => Err(field_error(key, "is not a numeric key")),
                 (None, _) => Err(field_error(key, "no such key")),
             }
         };
-        let new = match (table.get(*last), index) {
+        self.edited(key, |table, last| {
+        let new = match (table.get(last), index) {
             (Some(toml::Value::Array(items)), Some(i)) => {
                 if i >= items.len() {
                     return Err(field_error(
@@ -687,6 +676,45 @@ impl Scenario {
             (old, None) => number(old)?,
         };
         table.insert(last.to_string(), new);
+        Ok(())
+        })
+    }
+
+    /// Sets dotted keys to TOML values (numbers, strings, booleans, arrays), all at once,
+    /// then validates the whole: the Python package's `with_values`. A whole number where
+    /// the scenario has a decimal one is taken as decimal.
+    pub fn with_values(&self, values: &[(String, toml::Value)]) -> Result<Self, SimError> {
+        let mut doc =
+            toml::Table::try_from(self).map_err(|e| field_error("scenario", e.to_string()))?;
+        for (key, value) in values {
+            let (table, last) = leaf(&mut doc, key)?;
+            let value = match (table.get(last), value) {
+                (Some(toml::Value::Float(_)), toml::Value::Integer(i)) => {
+                    toml::Value::Float(*i as Real)
+                }
+                (_, v) => v.clone(),
+            };
+            table.insert(last.to_string(), value);
+        }
+        self.rebuilt(doc, values.first().map_or("scenario", |(k, _)| k.as_str()))
+    }
+
+    /// `self` with one key of its TOML form changed by `edit` (given the key's table and
+    /// its last name), validated.
+    fn edited(
+        &self,
+        key: &str,
+        edit: impl FnOnce(&mut toml::Table, &str) -> Result<(), SimError>,
+    ) -> Result<Self, SimError> {
+        let mut doc = toml::Table::try_from(self).map_err(|e| field_error(key, e.to_string()))?;
+        let (table, last) = leaf(&mut doc, key)?;
+        edit(table, last)?;
+        self.rebuilt(doc, key)
+    }
+
+    /// The scenario a TOML table describes, with this one's folder, validated; errors
+    /// name `key`.
+    fn rebuilt(&self, doc: toml::Table, key: &str) -> Result<Self, SimError> {
         let mut s: Self = doc.try_into().map_err(|e: toml::de::Error| {
             field_error(key, e.message().trim().replace('\n', " "))
         })?;
@@ -694,4 +722,24 @@ impl Scenario {
         s.validate()?;
         Ok(s)
     }
+}
+
+/// The table holding dotted `key` in `doc`, and the key's last name.
+fn leaf<'a, 'k>(
+    doc: &'a mut toml::Table,
+    key: &'k str,
+) -> Result<(&'a mut toml::Table, &'k str), SimError> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let (last, parents) = parts
+        .split_last()
+        .filter(|(l, _)| !l.is_empty())
+        .ok_or_else(|| field_error(key, "empty key"))?;
+    let mut table = doc;
+    for p in parents {
+        table = table
+            .get_mut(*p)
+            .and_then(|v| v.as_table_mut())
+            .ok_or_else(|| field_error(key, format!("no section `{p}`")))?;
+    }
+    Ok((table, last))
 }

@@ -408,11 +408,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             ("compare_law", serde_json::json!(args.compare_law)),
         ],
     )?;
-    if crate::output::interrupted() {
-        drop(folder);
-        bail!("interrupted: {} is unchanged", target.display());
-    }
-    folder.publish()?;
+    folder.publish_unless_interrupted()?;
     let failed = points.iter().filter(|p| p.result.is_err()).count();
     print!("{}", sweep_csv(&params, &points));
     if let (Some(o), Some(b)) = (&objective, &best) {

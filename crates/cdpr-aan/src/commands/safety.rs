@@ -102,11 +102,7 @@ pub fn robustness(args: RobustnessArgs) -> Result<()> {
             ("fault_time_s", serde_json::json!(args.fault_time)),
         ],
     )?;
-    if crate::output::interrupted() {
-        drop(folder);
-        bail!("interrupted: {} is unchanged", target.display());
-    }
-    folder.publish()?;
+    folder.publish_unless_interrupted()?;
     let unsafe_runs = rows.iter().filter(|r| r.outcome == Outcome::Unsafe).count();
     println!("{}", summary_table(&rows));
     println!(

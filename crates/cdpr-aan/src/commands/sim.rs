@@ -132,8 +132,8 @@ pub fn simulate_one(
         live,
     );
     if crate::output::interrupted() {
-        drop(folder);
-        bail!("interrupted: {} is unchanged", dir.display());
+        // the interruption, not the error it caused in the run
+        return Err(folder.unchanged());
     }
     let (summary, rec) = result?;
     folder.publish()?;
@@ -528,11 +528,7 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
             serde_json::json!(["sim1", "sim2", "sim3"]),
         )]),
     )?;
-    if crate::output::interrupted() {
-        drop(folder);
-        bail!("interrupted: {} is unchanged", target.display());
-    }
-    folder.publish()?;
+    folder.publish_unless_interrupted()?;
     println!("{}", report::claims_table(&rep));
     println!(
         "report, figures and data in {} ({:.1} s)",
