@@ -9,7 +9,7 @@ use cdpr_core::math::Wrench;
 use cdpr_sim::Scenario;
 use cdpr_sim::robot_file::RobotFile;
 use cdpr_sim::run::robot_file;
-use cdpr_sim::scenario::TrajectoryKind;
+use cdpr_sim::scenario::{SubjectKind, TrajectoryKind};
 use serde_json::{Value, json};
 use std::path::Path;
 use std::time::{Instant, SystemTime};
@@ -97,6 +97,7 @@ fn file_format(name: &str) -> Value {
         }
         "scenario.toml" | "robot.toml" => json!({"format": 1}),
         "trajectory.csv" => json!({"format": 1, "columns": ["t", "x", "y", "phi"]}),
+        "subject.csv" => json!({"format": 1, "columns": ["t", "fx", "fy", "mz"]}),
         n if n.ends_with(".png") => json!({"format": "png"}),
         n if n.ends_with(".svg") => json!({"format": "svg"}),
         n if n.ends_with(".json") => json!({"format": 1}),
@@ -138,7 +139,7 @@ pub fn write_robot(dir: &Path, robot: &RobotFile) -> Result<()> {
 
 /// Writes `scenario.toml` and `robot.toml` into `dir`: `scenario` resolved as it ran, with
 /// `cycles` the number run, its robot as `robot.toml`, a CSV trajectory copied as
-/// `trajectory.csv`, and the initial weights (unless zero) as `initial_weights.csv`.
+/// `trajectory.csv`, a recorded subject as `subject.csv`, and the initial weights (unless zero) as `initial_weights.csv`.
 pub fn write_scenario(
     dir: &Path,
     scenario: &Scenario,
@@ -156,6 +157,13 @@ pub fn write_scenario(
         let text = cdpr_sim::read_input(&from, "trajectory file")?;
         crate::output::write_atomic(&dir.join("trajectory.csv"), text.as_bytes())?;
         resolved.trajectory.path = Some("trajectory.csv".into());
+    }
+    if scenario.subject.kind == SubjectKind::Recorded
+        && let Some(rel) = &scenario.subject.path
+    {
+        let text = cdpr_sim::read_input(&scenario.path(rel), "subject file")?;
+        crate::output::write_atomic(&dir.join("subject.csv"), text.as_bytes())?;
+        resolved.subject.path = Some("subject.csv".into());
     }
     if let Some(w) = initial_weights
         && (scenario.controller.initial_weights.trim() != "zero"

@@ -77,6 +77,9 @@ def test_sim2_from_sim1_weights_reproduces_the_cli(tmp_path):
     assert run.timeseries["supervisor"][0] == "running"
     assert run.to_pandas().shape == (csv.shape[0], len(header))
     assert run.cycles["rms_position_error_m"].shape == (5,)
+    # every metric is a float array, the optional nn_share included (NaN where it does not apply)
+    assert all(v.dtype.kind in "fiub" for v in run.cycles.values())
+    assert run.summary["convergence"]["cycles_to_converge"] == 1
 
 
 def test_simulate_many_resolves_weights_once_and_matches_one_by_one():

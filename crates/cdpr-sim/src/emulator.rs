@@ -72,6 +72,11 @@ impl<const N: usize> Emulator<N> {
         }
     }
 
+    /// The subject in the robot.
+    pub fn subject(&self) -> &Subject {
+        &self.subject
+    }
+
     /// The true robot.
     pub fn plant(&self) -> &CableRobot<N> {
         &self.plant
@@ -124,7 +129,7 @@ impl<const N: usize> Emulator<N> {
             pose: self.state.pose,
             velocity: self.state.velocity,
         };
-        let subject = self.subject.wrench(&self.plant, desired, &truth);
+        let subject = self.subject.wrench(t, &self.plant, desired, &truth);
         let inputs = HeldInputs {
             tensions: applied,
             subject,

@@ -111,6 +111,9 @@ pub enum SimError {
     /// A bad trajectory (file, samples).
     #[error("{0}")]
     Trajectory(String),
+    /// A bad recorded subject (file, samples).
+    #[error("{0}")]
+    Subject(String),
     /// The desired trajectory leaves the wrench-closure workspace.
     #[error("the desired trajectory leaves the wrench-closure workspace at t = {t:.3} s, pose ({} m, {} m, {} rad)", Short(.pose[0]), Short(.pose[1]), Short(.pose[2]))]
     OutsideWorkspace {

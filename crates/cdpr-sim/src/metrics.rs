@@ -1,7 +1,32 @@
-//! Per-cycle metrics (docs/scenarios.md section 6): effort integrals, tracking errors, tension extremes.
+//! Per-cycle and per-run metrics (docs/scenarios.md section 6): effort integrals and their
+//! split into weight support and the rest, per-axis tracking errors, tension extremes and
+//! rates, convergence and the chatter flag.
 
 use cdpr_core::math::{Real, Wrench};
 use serde::{Deserialize, Serialize};
+
+/// The error tunnel (m) of the paper's dead zone: with its `gamma = 120 1/m^3`, the dead zone
+/// `tanh(gamma x^3)` passes 1.5% of the error at 0.05 m and 12% at 0.1 m, so an RMS
+/// position error under 0.05 m is what the AAN law leaves alone by design. One definition
+/// for the convergence metric, the report, the robustness verdicts and the figures.
+pub const DEAD_ZONE_M: Real = 0.05;
+
+/// Tension rate (N/ms) whose 99th percentile over a cycle flags chatter. Measured here
+/// (docs/scenario.md, "Chatter"): the paper's sim1-sim3 stay at or under 0.51 N/ms in every
+/// cycle; two user gaits (the paper's gait at T = 2 s and 1.5 s with the hip at 0.90 m) chatter
+/// at 8-22 N/ms with a raw `e_ddot`, and stay under 1.6 N/ms with `accel_filter_time = 5 ms`.
+/// 5 N/ms leaves a factor of 3 to the smooth runs and 1.6 to the mildest chatter.
+pub const CHATTER_TENSION_RATE_N_PER_MS: Real = 5.0;
+
+/// Fraction of a cycle's samples in which a component of `f_hat` reverses its step (up then
+/// down, both steps larger than [`FLIP_STEP`]) that flags chatter. Smooth runs stay at or
+/// under 0.7% (sim2 and sim3 in their first cycle, the start from sim1's weights; sim1 and
+/// the filtered user gaits 0); the chattering user gaits reverse in 3.6-43% of samples.
+pub const CHATTER_FLIP_FRACTION: Real = 0.02;
+
+/// Least step (N, or N m) of an `f_hat` component that counts toward a flip: smaller
+/// reversals are the network's smooth adaptation and numerical noise.
+pub const FLIP_STEP: Real = 0.5;
 
 /// The metrics of one gait cycle. The sample at `t = c T` starts cycle `c + 1`.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
@@ -12,20 +37,62 @@ pub struct CycleMetrics {
     pub samples: u32,
     /// `sum |tau0_k| dt` (N s): the robot's effort.
     pub effort_integral: Real,
+    /// The part of the effort that holds the body's weight (N s): `sum s_k dt`, with `s_k`
+    /// the component of the cables' wrench `-tau0_k` along the gravity wrench `G` (the
+    /// body's weight, upward support), clamped to `[0, |G|]`.
+    #[serde(default)]
+    pub weight_support_integral: Real,
+    /// The assistance beyond weight support (N s): `sum |tau0_k + s_k G/|G|| dt`. This is
+    /// what ranks assistance when the robot also carries the limb.
+    #[serde(default)]
+    pub assistance_integral: Real,
     /// `sum |f_hat_k| dt` (N s): the network's part.
     pub nn_effort_integral: Real,
+    /// `nn_effort_integral / effort_integral`; `None` when the robot did nothing.
+    #[serde(default)]
+    pub nn_share: Option<Real>,
     /// `sum |tau_s,k| dt` (N s): the subject's effort.
     pub subject_effort_integral: Real,
     /// `sqrt(mean |e_p|^2)` with `e_p = (e_x, e_y)` (m).
     pub rms_position_error_m: Real,
     /// `max |e_p|` (m).
     pub max_position_error_m: Real,
+    /// `sqrt(mean e_x^2)` (m).
+    #[serde(default)]
+    pub rms_e_x_m: Real,
+    /// `sqrt(mean e_y^2)` (m).
+    #[serde(default)]
+    pub rms_e_y_m: Real,
+    /// `sqrt(mean e_phi^2)` (rad).
+    #[serde(default)]
+    pub rms_e_phi_rad: Real,
+    /// `max |e_x|` (m).
+    #[serde(default)]
+    pub max_e_x_m: Real,
+    /// `max |e_y|` (m).
+    #[serde(default)]
+    pub max_e_y_m: Real,
     /// `max |e_phi|` (rad).
     pub max_orientation_error_rad: Real,
     /// Least commanded tension (N).
     pub min_tension_n: Real,
     /// Greatest commanded tension (N).
     pub max_tension_n: Real,
+    /// Greatest change of a commanded tension from one sample to the next (N/ms).
+    #[serde(default)]
+    pub max_tension_rate_n_per_ms: Real,
+    /// 99th percentile over the cycle's samples of the greatest change of a commanded
+    /// tension (N/ms).
+    #[serde(default)]
+    pub p99_tension_rate_n_per_ms: Real,
+    /// Fraction of the samples in which a component of `f_hat` reversed its step (see
+    /// [`FLIP_STEP`]).
+    #[serde(default)]
+    pub f_hat_flip_fraction: Real,
+    /// Whether this cycle chattered: [`CHATTER_TENSION_RATE_N_PER_MS`] or
+    /// [`CHATTER_FLIP_FRACTION`] exceeded.
+    #[serde(default)]
+    pub chatter: bool,
     /// `|W|_F` after the cycle's last update.
     pub final_w_hat_norm: Real,
     /// Samples in which a tension was clamped at `tau_max`.
@@ -35,16 +102,56 @@ pub struct CycleMetrics {
     pub min_closure_margin: Real,
 }
 
-/// Accumulates [`CycleMetrics`] sample by sample (allocation-free).
+/// One control sample as the metrics see it.
+#[derive(Clone, Copy, Debug)]
+pub struct MetricSample<'a> {
+    /// Control period (s).
+    pub dt: Real,
+    /// Pose error, true pose minus desired (m, m, rad).
+    pub error: &'a Wrench,
+    /// The robot's wrench `tau0` (zero when the controller did not run).
+    pub tau0: &'a Wrench,
+    /// The network's output `f_hat` (zero when the controller did not run).
+    pub f_hat: &'a Wrench,
+    /// The subject's wrench.
+    pub subject: &'a Wrench,
+    /// The gravity wrench `G` of the body (N, N, N m).
+    pub gravity: &'a Wrench,
+    /// Commanded tensions (N).
+    pub tensions: &'a [Real],
+    /// A tension was clamped at `tau_max`.
+    pub saturated: bool,
+}
+
+/// The most cables a robot may have (`with_cables!`).
+const MAX_CABLES: usize = 8;
+
+/// What the rate and flip statistics remember of the previous sample, across cycles.
+#[derive(Clone, Copy, Debug, Default)]
+struct Previous {
+    tensions: Option<[Real; MAX_CABLES]>,
+    f_hat: Option<Wrench>,
+    f_hat_step: Wrench,
+}
+
+/// Accumulates [`CycleMetrics`] sample by sample. Allocates once per cycle (the tension
+/// rates, for their percentile), nothing per sample.
 #[derive(Clone, Debug)]
 pub struct CycleAccumulator {
     m: CycleMetrics,
-    sum_sq: Real,
+    sq: [Real; 3],
+    flips: u32,
+    rates: Vec<Real>,
+    previous: Previous,
 }
 
 impl CycleAccumulator {
-    /// Starts cycle `cycle` (1-based).
+    /// Starts cycle `cycle` (1-based) of a new run.
     pub fn new(cycle: u32) -> Self {
+        Self::after(cycle, Previous::default())
+    }
+
+    fn after(cycle: u32, previous: Previous) -> Self {
         Self {
             m: CycleMetrics {
                 cycle,
@@ -53,38 +160,70 @@ impl CycleAccumulator {
                 min_closure_margin: Real::INFINITY,
                 ..Default::default()
             },
-            sum_sq: 0.0,
+            sq: [0.0; 3],
+            flips: 0,
+            rates: Vec::with_capacity(4096),
+            previous,
         }
     }
 
-    /// Adds one control sample: errors `e` = true pose minus desired (m, m, rad).
+    /// Adds one control sample.
     #[inline]
-    pub fn add(
-        &mut self,
-        dt: Real,
-        e: &Wrench,
-        tau0: &Wrench,
-        f_hat: &Wrench,
-        subject: &Wrench,
-        tensions: &[Real],
-        saturated: bool,
-    ) {
+    pub fn add(&mut self, s: &MetricSample<'_>) {
+        let dt = s.dt;
         let m = &mut self.m;
+        let e = s.error;
         m.samples += 1;
-        m.effort_integral += tau0.norm() * dt;
-        m.nn_effort_integral += f_hat.norm() * dt;
-        m.subject_effort_integral += subject.norm() * dt;
-        let ep2 = e.x * e.x + e.y * e.y;
-        self.sum_sq += ep2;
-        m.max_position_error_m = m.max_position_error_m.max(ep2.sqrt());
+        m.effort_integral += s.tau0.norm() * dt;
+        let g = s.gravity.norm();
+        if g > 0.0 {
+            // the cables apply -tau0 (J^T tau = tau0); holding the weight is -tau0 along G
+            let up = s.gravity / g;
+            let support = (-s.tau0).dot(&up).clamp(0.0, g);
+            m.weight_support_integral += support * dt;
+            m.assistance_integral += (s.tau0 + up * support).norm() * dt;
+        } else {
+            m.assistance_integral += s.tau0.norm() * dt;
+        }
+        m.nn_effort_integral += s.f_hat.norm() * dt;
+        m.subject_effort_integral += s.subject.norm() * dt;
+        for (acc, v) in self.sq.iter_mut().zip(e.iter()) {
+            *acc += v * v;
+        }
+        m.max_position_error_m = m.max_position_error_m.max(e.xy().norm());
+        m.max_e_x_m = m.max_e_x_m.max(e.x.abs());
+        m.max_e_y_m = m.max_e_y_m.max(e.y.abs());
         m.max_orientation_error_rad = m.max_orientation_error_rad.max(e.z.abs());
-        for &t in tensions {
+        for &t in s.tensions {
             m.min_tension_n = m.min_tension_n.min(t);
             m.max_tension_n = m.max_tension_n.max(t);
         }
-        if saturated {
+        if s.saturated {
             m.saturated_samples += 1;
         }
+        let p = &mut self.previous;
+        let mut now = [0.0; MAX_CABLES];
+        let n = s.tensions.len().min(MAX_CABLES);
+        now[..n].copy_from_slice(&s.tensions[..n]);
+        if let Some(before) = p.tensions {
+            let step = (0..n)
+                .map(|i| (now[i] - before[i]).abs())
+                .fold(0.0, Real::max);
+            // N per ms
+            let rate = step / (dt * 1000.0);
+            m.max_tension_rate_n_per_ms = m.max_tension_rate_n_per_ms.max(rate);
+            self.rates.push(rate);
+        }
+        p.tensions = Some(now);
+        if let Some(before) = p.f_hat {
+            let step = s.f_hat - before;
+            let reversed = step.iter().zip(p.f_hat_step.iter()).any(|(a, b)| {
+                a.abs() > FLIP_STEP && b.abs() > FLIP_STEP && a.signum() != b.signum()
+            });
+            self.flips += reversed as u32;
+            p.f_hat_step = step;
+        }
+        p.f_hat = Some(*s.f_hat);
     }
 
     /// Adds the wrench-closure margin of the true pose.
@@ -98,10 +237,123 @@ impl CycleAccumulator {
         self.m.samples == 0
     }
 
+    /// Closes the cycle with the weight norm after its last update and starts cycle `next`,
+    /// which keeps the last sample (the rates across the boundary count).
+    pub fn close(&mut self, final_w_hat_norm: Real, next: u32) -> CycleMetrics {
+        let next = Self::after(next, self.previous);
+        std::mem::replace(self, next).finish(final_w_hat_norm)
+    }
+
     /// Closes the cycle with the weight norm after its last update.
     pub fn finish(mut self, final_w_hat_norm: Real) -> CycleMetrics {
-        self.m.rms_position_error_m = (self.sum_sq / self.m.samples.max(1) as Real).sqrt();
-        self.m.final_w_hat_norm = final_w_hat_norm;
+        let m = &mut self.m;
+        let n = m.samples.max(1) as Real;
+        m.rms_position_error_m = ((self.sq[0] + self.sq[1]) / n).sqrt();
+        m.rms_e_x_m = (self.sq[0] / n).sqrt();
+        m.rms_e_y_m = (self.sq[1] / n).sqrt();
+        m.rms_e_phi_rad = (self.sq[2] / n).sqrt();
+        m.nn_share = (m.effort_integral > 0.0).then(|| m.nn_effort_integral / m.effort_integral);
+        m.p99_tension_rate_n_per_ms = percentile(&mut self.rates, 0.99);
+        m.f_hat_flip_fraction = self.flips as Real / n;
+        m.chatter = m.p99_tension_rate_n_per_ms > CHATTER_TENSION_RATE_N_PER_MS
+            || m.f_hat_flip_fraction > CHATTER_FLIP_FRACTION;
+        m.final_w_hat_norm = final_w_hat_norm;
         self.m
+    }
+}
+
+/// The `q` quantile (nearest rank) of `values`, 0 when empty. Reorders `values`.
+fn percentile(values: &mut [Real], q: Real) -> Real {
+    if values.is_empty() {
+        return 0.0;
+    }
+    let k = ((q * values.len() as Real).ceil() as usize).clamp(1, values.len()) - 1;
+    let (_, v, _) = values.select_nth_unstable_by(k, |a, b| a.total_cmp(b));
+    *v
+}
+
+/// How a run converged (docs/scenarios.md section 6).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Convergence {
+    /// The tunnel the RMS position error must stay in (m): [`DEAD_ZONE_M`].
+    pub tunnel_m: Real,
+    /// The first cycle from which every cycle's RMS position error stays inside the tunnel;
+    /// `None` when the last cycle is outside it (or there is none).
+    pub cycles_to_converge: Option<u32>,
+    /// The asymptotic RMS position error (m): the mean over the last quarter of the cycles
+    /// (at least the last one), which separates final accuracy from learning speed.
+    pub asymptotic_rms_position_error_m: Option<Real>,
+}
+
+impl Convergence {
+    /// The convergence of a run from its cycles, in order.
+    pub fn of(cycles: &[CycleMetrics]) -> Self {
+        let inside = |c: &CycleMetrics| c.rms_position_error_m <= DEAD_ZONE_M;
+        let from = cycles.iter().rposition(|c| !inside(c)).map_or(0, |i| i + 1);
+        let tail = (cycles.len() / 4).max(1).min(cycles.len());
+        let last = &cycles[cycles.len() - tail..];
+        Self {
+            tunnel_m: DEAD_ZONE_M,
+            cycles_to_converge: cycles.get(from).map(|c| c.cycle),
+            asymptotic_rms_position_error_m: (!last.is_empty()).then(|| {
+                last.iter().map(|c| c.rms_position_error_m).sum::<Real>() / last.len() as Real
+            }),
+        }
+    }
+}
+
+/// The chatter verdict of a run: which cycles chattered, and the one-line warning.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Chatter {
+    /// Cycles (1-based) flagged.
+    pub cycles: Vec<u32>,
+    /// Greatest p99 tension rate of any cycle (N/ms).
+    pub p99_tension_rate_n_per_ms: Real,
+    /// Greatest f_hat flip fraction of any cycle.
+    pub f_hat_flip_fraction: Real,
+    /// The warning, when any cycle chattered.
+    pub warning: Option<String>,
+}
+
+impl Chatter {
+    /// The chatter verdict from a run's cycles; `accel_filter_time` is the scenario's (s).
+    pub fn of(cycles: &[CycleMetrics], accel_filter_time: Real) -> Self {
+        let flagged: Vec<u32> = cycles
+            .iter()
+            .filter(|c| c.chatter)
+            .map(|c| c.cycle)
+            .collect();
+        let rate = cycles
+            .iter()
+            .map(|c| c.p99_tension_rate_n_per_ms)
+            .fold(0.0, Real::max);
+        let flips = cycles
+            .iter()
+            .map(|c| c.f_hat_flip_fraction)
+            .fold(0.0, Real::max);
+        let warning = (!flagged.is_empty()).then(|| {
+            let advice = if accel_filter_time > 0.0 {
+                format!(
+                    "controller.accel_filter_time is {} s; try a longer one",
+                    cdpr_core::math::Short(accel_filter_time)
+                )
+            } else {
+                "set controller.accel_filter_time = 0.005 (s) to low-pass e_ddot".into()
+            };
+            format!(
+                "the controller chatters in {} of {} cycles (p99 tension rate {:.1} N/ms, limit {CHATTER_TENSION_RATE_N_PER_MS}; f_hat reverses in {:.0}% of samples, limit {:.0}%): {advice}",
+                flagged.len(),
+                cycles.len(),
+                rate,
+                100.0 * flips,
+                100.0 * CHATTER_FLIP_FRACTION
+            )
+        });
+        Self {
+            cycles: flagged,
+            p99_tension_rate_n_per_ms: rate,
+            f_hat_flip_fraction: flips,
+            warning,
+        }
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::emulator::Emulator;
 use crate::faults::FaultInjector;
-use crate::metrics::{CycleAccumulator, CycleMetrics};
+use crate::metrics::{Chatter, Convergence, CycleAccumulator, CycleMetrics, MetricSample};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::scenario::Scenario;
@@ -144,6 +144,12 @@ pub struct RunSummary {
     pub cycles: Vec<CycleMetrics>,
     /// The supervisor's record.
     pub supervisor: SupervisorSummary,
+    /// Cycles to converge into the dead-zone tunnel and the asymptotic error.
+    #[serde(default)]
+    pub convergence: Convergence,
+    /// Which cycles chattered, and the warning `simulate` prints.
+    #[serde(default)]
+    pub chatter: Chatter,
     /// `W` at the end (written to `weights.csv`, not to JSON).
     #[serde(skip)]
     pub final_weights: Vec<Wrench>,
@@ -257,7 +263,9 @@ pub fn preflight(scenario: &Scenario) -> Result<(), SimError> {
         // the controller's model and the true plant, as the faults make them
         scenario.faults.model(&robot).validate()?;
         scenario.faults.plant(&robot).validate()?;
-        check_trajectory(&robot, &scenario.trajectory()?, scenario.simulation.dt)
+        let trajectory = scenario.trajectory()?;
+        scenario.subject(trajectory.period())?;
+        check_trajectory(&robot, &trajectory, scenario.simulation.dt)
     })
 }
 
@@ -338,7 +346,7 @@ pub fn emulator<const N: usize>(
     };
     let robot = Emulator::new(
         scenario.faults.plant(nominal),
-        scenario.subject.subject(),
+        scenario.subject(trajectory.period())?,
         FaultInjector::new(&scenario.faults),
         s.dt,
         s.rk4_substeps,
@@ -396,7 +404,6 @@ fn run_with<const N: usize>(
         });
     }
     let total = steps.round() as u64;
-    let subject = scenario.subject.subject();
     let info = RunInfo {
         name: scenario.name.clone(),
         cables: N,
@@ -413,12 +420,13 @@ fn run_with<const N: usize>(
         complete: false,
         error: None,
         law: scenario.controller.config().law.name().into(),
-        subject: subject.name().into(),
+        subject: sim.subject().name().into(),
         cables: N,
         ..Default::default()
     };
     let cycle_of = |k: u64| ((k as Real * s.dt) / period + 1e-9).floor() as u32 + 1;
     let mut acc = CycleAccumulator::new(1);
+    let gravity = nominal.gravity_wrench();
     let mut rate_limited = 0u64;
     let mut trip_position: Option<Vector2> = None;
     let mut drift: Real = 0.0;
@@ -445,15 +453,16 @@ fn run_with<const N: usize>(
         } else {
             (Wrench::zeros(), Wrench::zeros())
         };
-        acc.add(
-            s.dt,
-            &e,
-            &tau0,
-            &f_hat,
-            &rec.subject,
-            rec.tensions.as_slice(),
-            rec.saturated,
-        );
+        acc.add(&MetricSample {
+            dt: s.dt,
+            error: &e,
+            tau0: &tau0,
+            f_hat: &f_hat,
+            subject: &rec.subject,
+            gravity: &gravity,
+            tensions: rec.tensions.as_slice(),
+            saturated: rec.saturated,
+        });
         acc.add_margin(rec.closure_margin);
         rate_limited += rec.rate_limited as u64;
         let view = SampleView {
@@ -476,8 +485,7 @@ fn run_with<const N: usize>(
             break;
         }
         if k + 1 == total || cycle_of(k + 1) != cycle {
-            let done = std::mem::replace(&mut acc, CycleAccumulator::new(cycle + 1))
-                .finish(sim.control().controller().weight_norm());
+            let done = acc.close(sim.control().controller().weight_norm(), cycle + 1);
             observer.cycle_done(&done);
             summary.cycles.push(done);
         }
@@ -497,6 +505,11 @@ fn run_with<const N: usize>(
             .cycles
             .push(acc.finish(sim.control().controller().weight_norm()));
     }
+    summary.convergence = Convergence::of(&summary.cycles);
+    summary.chatter = Chatter::of(
+        &summary.cycles,
+        scenario.controller.config().accel_filter_time,
+    );
     let controller = sim.control().controller();
     summary.final_weights = controller.network().weights().to_vec();
     summary.final_state = controller.state();

@@ -3,7 +3,7 @@
 
 use crate::SimError;
 use crate::faults::FaultSection;
-use crate::subject::Subject;
+use crate::subject::{RecordedWrench, Subject};
 use crate::supervision::SupervisorSection;
 use crate::trajectory::{Gait, SplineTrajectory, Trajectory};
 use cdpr_core::controller::{ControlLaw, ControllerConfig, even_centres};
@@ -149,6 +149,13 @@ impl Default for TrajectorySection {
     }
 }
 
+/// The `e_ddot` low-pass time constant (s) of a scenario file that does not set
+/// `controller.accel_filter_time`. Measured (docs/scenario.md, "Chatter"): on the paper's
+/// gait it changes sim1's last-cycle RMS error by 1e-5 m; on two user gaits it removes the
+/// chatter (p99 tension rate 8-22 N/ms down to under 1.6 N/ms) and lowers the error by 7-9%.
+/// The paper's scenarios keep 0 explicitly.
+pub const USER_ACCEL_FILTER_TIME: Real = 0.005;
+
 /// Control law names in files.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
@@ -194,8 +201,10 @@ pub struct ControllerSection {
     pub w_max: Real,
     /// Projection boundary layer `epsilon` in (0, 1]. Default 0.1.
     pub epsilon: Real,
-    /// Low-pass time constant (s) on the network's `e_ddot` input; 0 = raw backward
-    /// difference (default, docs/scenarios.md section 4). A few ms help against velocity noise.
+    /// Low-pass time constant (s) on the network's `e_ddot` input; 0 = the raw backward
+    /// difference of the paper (docs/scenarios.md section 4), which sim1-sim3 state
+    /// explicitly. Default [`USER_ACCEL_FILTER_TIME`] (5 ms): a raw `e_ddot` makes the
+    /// controller chatter on user gaits and noisy measurements (docs/scenario.md, "Chatter").
     pub accel_filter_time: Real,
     /// Initial weights: `"zero"` (default), a path to a `weights.csv` of an earlier run
     /// (relative to the scenario file), or `"scenario:NAME"` to first run scenario NAME
@@ -220,7 +229,7 @@ impl Default for ControllerSection {
             width: c.widths[0],
             w_max: c.w_max,
             epsilon: c.epsilon,
-            accel_filter_time: c.accel_filter_time,
+            accel_filter_time: USER_ACCEL_FILTER_TIME,
             initial_weights: "zero".into(),
         }
     }
@@ -264,18 +273,25 @@ pub enum SubjectKind {
     /// Produces `ability` times a computed-torque wrench.
     #[default]
     Able,
+    /// Replays `ability` times a recorded wrench (a CSV file `t,fx,fy,mz`) by gait phase.
+    Recorded,
 }
 
 /// `[subject]` (docs/scenarios.md section 5). Keys that do not belong to `kind` are ignored.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct SubjectSection {
-    /// `"passive"`, `"resisting"` or `"able"` (default).
+    /// `"passive"`, `"resisting"`, `"able"` (default) or `"recorded"`.
     pub kind: SubjectKind,
     /// Resisting: fraction of the desired wrench opposed. Default 0.1.
     pub fraction: Real,
-    /// Able: ability `beta` (0 passive, 1 walks alone). Default 0.9.
+    /// Able: ability `beta` (0 passive, 1 walks alone). Recorded: the scale on the
+    /// recording (1 replays it as recorded). Default 0.9.
     pub ability: Real,
+    /// Recorded: the CSV file of one cycle of the subject's wrench, columns `t,fx,fy,mz`
+    /// (s, N, N, N m), relative to the scenario file; stretched to the gait period.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
     /// Able: natural frequency `w_n` (rad/s). Default 10.
     pub natural_frequency: Real,
     /// Able: damping ratio `zeta`. Default 1.
@@ -288,25 +304,9 @@ impl Default for SubjectSection {
             kind: SubjectKind::Able,
             fraction: 0.1,
             ability: 0.9,
+            path: None,
             natural_frequency: 10.0,
             damping_ratio: 1.0,
-        }
-    }
-}
-
-impl SubjectSection {
-    /// The subject model.
-    pub fn subject(&self) -> Subject {
-        match self.kind {
-            SubjectKind::Passive => Subject::Passive,
-            SubjectKind::Resisting => Subject::Resisting {
-                fraction: self.fraction,
-            },
-            SubjectKind::Able => Subject::Able {
-                ability: self.ability,
-                natural_frequency: self.natural_frequency,
-                damping_ratio: self.damping_ratio,
-            },
         }
     }
 }
@@ -528,6 +528,12 @@ impl Scenario {
             sub.ability >= 0.0,
             "an ability >= 0",
         )?;
+        if sub.kind == SubjectKind::Recorded && sub.path.as_deref().is_none_or(str::is_empty) {
+            return Err(field_error(
+                "subject.path",
+                "is missing: a recorded subject needs the CSV file of its wrench (columns t,fx,fy,mz)",
+            ));
+        }
         check(
             "subject.natural_frequency",
             sub.natural_frequency,
@@ -549,6 +555,31 @@ impl Scenario {
             ));
         }
         Ok(())
+    }
+
+    /// The subject model (reads the CSV file for `kind = "recorded"`), for a gait of
+    /// `period` seconds.
+    pub fn subject(&self, period: Real) -> Result<Subject, SimError> {
+        let sub = &self.subject;
+        Ok(match sub.kind {
+            SubjectKind::Passive => Subject::Passive,
+            SubjectKind::Resisting => Subject::Resisting {
+                fraction: sub.fraction,
+            },
+            SubjectKind::Able => Subject::Able {
+                ability: sub.ability,
+                natural_frequency: sub.natural_frequency,
+                damping_ratio: sub.damping_ratio,
+            },
+            SubjectKind::Recorded => {
+                let rel = sub.path.as_deref().unwrap_or_default();
+                Subject::Recorded {
+                    wrench: std::sync::Arc::new(RecordedWrench::from_csv(&self.path(rel))?),
+                    ability: sub.ability,
+                    period,
+                }
+            }
+        })
     }
 
     /// The desired trajectory (reads the CSV file for `kind = "csv"`).

@@ -118,6 +118,11 @@ impl<const N: usize> Simulation<N> {
         self.control.set_assist(assist);
     }
 
+    /// The subject model of the emulated robot.
+    pub fn subject(&self) -> &crate::subject::Subject {
+        self.robot.subject()
+    }
+
     /// Period of the desired gait cycle (s).
     pub fn trajectory_period(&self) -> Real {
         self.trajectory.period()

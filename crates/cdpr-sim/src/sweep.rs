@@ -2,7 +2,7 @@
 //! on either, over a grid of linear or log-spaced values, optionally with both laws.
 
 use crate::batch::run_batch;
-use crate::metrics::CycleMetrics;
+use crate::metrics::{Convergence, CycleMetrics};
 use crate::run::RunOptions;
 use crate::scenario::LawName;
 use crate::{Scenario, SimError};
@@ -169,6 +169,8 @@ pub struct SweepPoint {
     pub law: String,
     /// Last-cycle metrics, or why the run failed.
     pub result: Result<CycleMetrics, String>,
+    /// Cycles to converge and the asymptotic error (default for a failed run).
+    pub convergence: Convergence,
 }
 
 /// A grid point: the `(key, value)` pairs and the scenario they make.
@@ -225,6 +227,10 @@ pub fn sweep(
         .zip(results)
         .map(|((values, s), r)| {
             let law = s.controller.config().law.name().to_string();
+            let convergence = r
+                .as_ref()
+                .map(|sum| sum.convergence.clone())
+                .unwrap_or_default();
             let result = match r {
                 Err(e) => Err(e.to_string()),
                 Ok(sum) if !sum.complete => Err(sum.error.unwrap_or_else(|| "incomplete".into())),
@@ -241,6 +247,7 @@ pub fn sweep(
                 values,
                 law,
                 result,
+                convergence,
             }
         })
         .collect())

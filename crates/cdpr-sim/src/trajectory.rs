@@ -163,6 +163,11 @@ impl PeriodicSpline {
         self.knots[self.knots.len() - 1] - self.knots[0]
     }
 
+    /// The knot times (s).
+    pub fn knots(&self) -> &[Real] {
+        &self.knots
+    }
+
     /// Value, first and second derivative at `t`, wrapped into the period.
     pub fn eval(&self, t: Real) -> (Real, Real, Real) {
         let t0 = self.knots[0];
@@ -236,6 +241,106 @@ pub struct SplineTrajectory {
 /// Fewest samples a CSV cycle may have.
 pub const MIN_CSV_SAMPLES: usize = 8;
 
+/// Reads one sampled cycle from CSV text: a header naming `t` and the three `columns` (any
+/// order, other columns ignored), then rows of finite numbers; blank lines and lines
+/// starting with `#` are skipped, a byte-order mark is ignored. Returns the times and rows.
+/// Messages name the line; the caller prefixes the source.
+pub fn read_cycle_csv(
+    text: &str,
+    columns: [&str; 3],
+) -> Result<(Vec<Real>, Vec<[Real; 3]>), String> {
+    // a byte-order mark (spreadsheet exports) is not part of the first column's name
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
+    let (_, header) = lines.next().ok_or_else(|| "is empty".to_string())?;
+    let names: Vec<String> = header
+        .split(',')
+        .map(|s| s.trim().to_ascii_lowercase())
+        .collect();
+    let mut cols = [0usize; 4];
+    let wanted = ["t", columns[0], columns[1], columns[2]];
+    for (k, want) in wanted.iter().enumerate() {
+        cols[k] = names.iter().position(|n| n == want).ok_or_else(|| {
+            format!(
+                "missing column `{want}` (the header must name {})",
+                wanted.join(",")
+            )
+        })?;
+    }
+    let mut times = Vec::new();
+    let mut rows = Vec::new();
+    for (lineno, line) in lines {
+        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
+        let mut row = [0.0; 4];
+        for k in 0..4 {
+            let field = fields
+                .get(cols[k])
+                .ok_or_else(|| format!("line {} has too few columns", lineno + 1))?;
+            let v: Real = field
+                .parse()
+                .map_err(|_| format!("line {}: `{field}` is not a number", lineno + 1))?;
+            if !v.is_finite() {
+                return Err(format!(
+                    "line {}: value `{field}` is not finite",
+                    lineno + 1
+                ));
+            }
+            row[k] = v;
+        }
+        times.push(row[0]);
+        rows.push([row[1], row[2], row[3]]);
+    }
+    Ok((times, rows))
+}
+
+/// Periodic splines through one sampled cycle: at least [`MIN_CSV_SAMPLES`] samples,
+/// strictly increasing times, and a last row equal to the first (to `tolerance`) in every
+/// one of the `columns` (named in messages).
+pub fn cycle_splines(
+    times: &[Real],
+    rows: &[[Real; 3]],
+    columns: [&str; 3],
+    tolerance: Real,
+) -> Result<[PeriodicSpline; 3], String> {
+    if times.len() < MIN_CSV_SAMPLES {
+        return Err(format!(
+            "has {} samples, at least {MIN_CSV_SAMPLES} are needed",
+            times.len()
+        ));
+    }
+    for i in 1..times.len() {
+        if !(times[i] > times[i - 1]) {
+            return Err(format!(
+                "time is not increasing at data row {} (t = {})",
+                i + 1,
+                times[i]
+            ));
+        }
+    }
+    let first = rows[0];
+    let last = rows[rows.len() - 1];
+    for k in 0..3 {
+        if (first[k] - last[k]).abs() > tolerance {
+            return Err(format!(
+                "first and last rows must be the same point of the cycle (0% and 100%); column {} differs by {:.3e}",
+                columns[k],
+                (first[k] - last[k]).abs()
+            ));
+        }
+    }
+    Ok(core::array::from_fn(|k| {
+        let mut v: Vec<Real> = rows.iter().map(|p| p[k]).collect();
+        let n = v.len();
+        v[n - 1] = v[0];
+        PeriodicSpline::new(times, &v)
+    }))
+}
+
+const POSE_COLUMNS: [&str; 3] = ["x", "y", "phi"];
+
 impl SplineTrajectory {
     /// Builds from samples `(t, [x, y, phi])`, checking what [`SplineTrajectory::from_csv`] checks.
     pub fn from_samples(
@@ -243,39 +348,8 @@ impl SplineTrajectory {
         poses: &[[Real; 3]],
         source: &str,
     ) -> Result<Self, SimError> {
-        let bad = |msg: String| SimError::Trajectory(format!("{source}: {msg}"));
-        if times.len() < MIN_CSV_SAMPLES {
-            return Err(bad(format!(
-                "has {} samples, at least {MIN_CSV_SAMPLES} are needed",
-                times.len()
-            )));
-        }
-        for i in 1..times.len() {
-            if !(times[i] > times[i - 1]) {
-                return Err(bad(format!(
-                    "time is not increasing at data row {} (t = {})",
-                    i + 1,
-                    times[i]
-                )));
-            }
-        }
-        let first = poses[0];
-        let last = poses[poses.len() - 1];
-        for k in 0..3 {
-            if (first[k] - last[k]).abs() > 1e-6 {
-                return Err(bad(format!(
-                    "first and last rows must be the same point of the cycle (0% and 100%); column {} differs by {:.3e}",
-                    ["x", "y", "phi"][k],
-                    (first[k] - last[k]).abs()
-                )));
-            }
-        }
-        let splines = core::array::from_fn(|k| {
-            let mut v: Vec<Real> = poses.iter().map(|p| p[k]).collect();
-            let n = v.len();
-            v[n - 1] = v[0];
-            PeriodicSpline::new(times, &v)
-        });
+        let splines = cycle_splines(times, poses, POSE_COLUMNS, 1e-6)
+            .map_err(|msg| SimError::Trajectory(format!("{source}: {msg}")))?;
         Ok(Self {
             splines,
             scale: 1.0,
@@ -291,49 +365,8 @@ impl SplineTrajectory {
 
     /// Parses CSV text (see [`SplineTrajectory::from_csv`]); `source` names it in errors.
     pub fn parse_csv(text: &str, source: &str) -> Result<Self, SimError> {
-        let bad = |msg: String| SimError::Trajectory(format!("{source}: {msg}"));
-        // a byte-order mark (spreadsheet exports) is not part of the first column's name
-        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-        let mut lines = text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-        let (_, header) = lines.next().ok_or_else(|| bad("is empty".into()))?;
-        let names: Vec<String> = header
-            .split(',')
-            .map(|s| s.trim().to_ascii_lowercase())
-            .collect();
-        let mut cols = [0usize; 4];
-        for (k, want) in ["t", "x", "y", "phi"].iter().enumerate() {
-            cols[k] = names.iter().position(|n| n == want).ok_or_else(|| {
-                bad(format!(
-                    "missing column `{want}` (the header must name t,x,y,phi)"
-                ))
-            })?;
-        }
-        let mut times = Vec::new();
-        let mut poses = Vec::new();
-        for (lineno, line) in lines {
-            let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-            let mut row = [0.0; 4];
-            for k in 0..4 {
-                let field = fields
-                    .get(cols[k])
-                    .ok_or_else(|| bad(format!("line {} has too few columns", lineno + 1)))?;
-                let v: Real = field
-                    .parse()
-                    .map_err(|_| bad(format!("line {}: `{field}` is not a number", lineno + 1)))?;
-                if !v.is_finite() {
-                    return Err(bad(format!(
-                        "line {}: value `{field}` is not finite",
-                        lineno + 1
-                    )));
-                }
-                row[k] = v;
-            }
-            times.push(row[0]);
-            poses.push([row[1], row[2], row[3]]);
-        }
+        let (times, poses) = read_cycle_csv(text, POSE_COLUMNS)
+            .map_err(|msg| SimError::Trajectory(format!("{source}: {msg}")))?;
         Self::from_samples(&times, &poses, source)
     }
 

@@ -17,7 +17,7 @@ use cdpr_io::protocol::{
 use cdpr_io::runtime::{
     ClockMode, Ending, Operator, Outcome, PeriodRecord, Reference, RuntimeConfig, Sensing, run,
 };
-use cdpr_sim::metrics::{CycleAccumulator, CycleMetrics};
+use cdpr_sim::metrics::{CycleAccumulator, CycleMetrics, MetricSample};
 use cdpr_sim::rng::Rng;
 use cdpr_sim::run::{control_loop, emulator, preflight, robot_file};
 use cdpr_sim::trajectory::Trajectory;
@@ -382,7 +382,7 @@ fn serve_n<const N: usize>(
             }
         }
     });
-    let mut metrics = Metrics::new(dt, period);
+    let mut metrics = Metrics::new(dt, period, nominal.gravity_wrench());
     let live = match args.view {
         Some(port) => Some(crate::view::start_live(
             port,
@@ -480,6 +480,7 @@ fn print_cycle(c: &CycleMetrics) {
 struct Metrics {
     dt: Real,
     period: Real,
+    gravity: Wrench,
     acc: CycleAccumulator,
     cycle: u32,
     done: Vec<CycleMetrics>,
@@ -487,10 +488,11 @@ struct Metrics {
 }
 
 impl Metrics {
-    fn new(dt: Real, period: Real) -> Self {
+    fn new(dt: Real, period: Real, gravity: Wrench) -> Self {
         Self {
             dt,
             period,
+            gravity,
             acc: CycleAccumulator::new(1),
             cycle: 1,
             done: Vec::new(),
@@ -507,9 +509,10 @@ impl Metrics {
         let cycle = self.cycle_of(r.time);
         let mut finished = None;
         if cycle != self.cycle {
-            let acc = std::mem::replace(&mut self.acc, CycleAccumulator::new(cycle));
-            if !acc.is_empty() {
-                let m = acc.finish(self.last_weight_norm);
+            if self.acc.is_empty() {
+                self.acc = CycleAccumulator::new(cycle);
+            } else {
+                let m = self.acc.close(self.last_weight_norm, cycle);
                 self.done.push(m.clone());
                 finished = Some(m);
             }
@@ -526,15 +529,16 @@ impl Metrics {
             } else {
                 (Wrench::zeros(), Wrench::zeros())
             };
-            self.acc.add(
-                self.dt,
-                &e,
-                &tau0,
-                &f_hat,
-                &Wrench::zeros(),
-                r.tensions.as_slice(),
-                r.saturated,
-            );
+            self.acc.add(&MetricSample {
+                dt: self.dt,
+                error: &e,
+                tau0: &tau0,
+                f_hat: &f_hat,
+                subject: &Wrench::zeros(),
+                gravity: &self.gravity,
+                tensions: r.tensions.as_slice(),
+                saturated: r.saturated,
+            });
             if let Some(margin) = r.closure_margin {
                 self.acc.add_margin(margin);
             }
@@ -574,6 +578,8 @@ fn summary_json<const N: usize>(
         "periods": o.periods,
         "last_time_s": o.last_time,
         "cycles": cycles,
+        "convergence": cdpr_sim::metrics::Convergence::of(cycles),
+        "chatter": cdpr_sim::metrics::Chatter::of(cycles, o.control.controller().config().accel_filter_time),
         "supervisor": {
             "enabled": sup.is_some(),
             "final_state": o.control.state().name(),

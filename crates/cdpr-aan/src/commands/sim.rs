@@ -359,10 +359,16 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
                     }
                     _ => String::new(),
                 };
+                let chatter = if sum.chatter.cycles.is_empty() {
+                    ""
+                } else {
+                    ", chatters"
+                };
                 println!(
-                    "{:24} rms error {:.4} m, effort {:.3} N s, |W| {:.3}{held}",
+                    "{:24} rms error {:.4} m, effort {:.3} N s, |W| {:.3}{held}{chatter}",
                     s.name, last.rms_position_error_m, last.effort_integral, last.final_w_hat_norm
                 );
+                warn_chatter(sum);
             }
             Err(e) => {
                 failed += 1;
@@ -389,33 +395,61 @@ fn print_summary(s: &RunSummary, dir: &Path) {
         if s.complete { "" } else { ", incomplete" }
     );
     println!(
-        "{:>5} {:>12} {:>12} {:>12} {:>10} {:>10} {:>9} {:>9} {:>8}",
+        "{:>5} {:>11} {:>11} {:>11} {:>11} {:>10} {:>10} {:>8} {:>8} {:>9} {:>8}",
         "cycle",
         "effort N s",
+        "assist N s",
         "nn N s",
         "subject N s",
         "rms e m",
         "max e m",
         "min tau",
         "max tau",
+        "p99 N/ms",
         "|W|"
     );
     for c in &s.cycles {
         println!(
-            "{:>5} {:>12.3} {:>12.3} {:>12.3} {:>10.5} {:>10.5} {:>9.2} {:>9.2} {:>8.3}",
+            "{:>5} {:>11.3} {:>11.3} {:>11.3} {:>11.3} {:>10.5} {:>10.5} {:>8.2} {:>8.2} {:>9.3} {:>8.3}{}",
             c.cycle,
             c.effort_integral,
+            c.assistance_integral,
             c.nn_effort_integral,
             c.subject_effort_integral,
             c.rms_position_error_m,
             c.max_position_error_m,
             c.min_tension_n,
             c.max_tension_n,
-            c.final_w_hat_norm
+            c.p99_tension_rate_n_per_ms,
+            c.final_w_hat_norm,
+            if c.chatter { "  chatter" } else { "" }
         );
     }
+    let conv = &s.convergence;
+    match (
+        conv.cycles_to_converge,
+        conv.asymptotic_rms_position_error_m,
+    ) {
+        (Some(c), Some(e)) => println!(
+            "converged: RMS error inside the {} m tunnel from cycle {c} on; asymptotic RMS error {e:.5} m",
+            conv.tunnel_m
+        ),
+        (None, Some(e)) => println!(
+            "not converged: the last cycle's RMS error is outside the {} m tunnel; asymptotic RMS error {e:.5} m",
+            conv.tunnel_m
+        ),
+        _ => {}
+    }
     println!("supervisor: {}", s.supervisor.final_state);
+    warn_chatter(s);
     println!("files in {}", dir.display());
+}
+
+/// The chatter warning of a run, on standard error.
+fn warn_chatter(s: &RunSummary) {
+    if let Some(w) = &s.chatter.warning {
+        eprintln!("warning: {}: {w}", s.scenario);
+    }
 }
 
 /// What `reproduce` computed, for the report.

@@ -62,7 +62,10 @@ class Run:
     def cycles(self) -> dict[str, np.ndarray]:
         rows = self.summary["cycles"]
         keys = rows[0].keys() if rows else []
-        return {k: np.asarray([r[k] for r in rows]) for k in keys}
+        # a metric that does not apply (nn_share of a run with no effort) is NaN
+        return {
+            k: np.asarray([np.nan if r[k] is None else r[k] for r in rows]) for k in keys
+        }
 
     @property
     def complete(self) -> bool:
@@ -117,8 +120,8 @@ def sweep(
     ``"key[i]=..."`` (one component of a vector key), ``"key*=..."`` (factors on a key) and
     ``log:start:stop:count`` ranges (docs/scenario.md, Sweeps).
 
-    Returns one dict per point: ``values`` (key to value), ``law``, and ``metrics`` (the
-    last cycle's) or ``error``.
+    Returns one dict per point: ``values`` (key to value), ``law``, ``metrics`` (the last
+    cycle's) or ``error``, and ``convergence`` (cycles to converge, asymptotic error).
     """
     out = []
     for p in _core.sweep(_scenario(scenario), list(params), compare_law, cycles):
@@ -129,6 +132,7 @@ def sweep(
                 "law": p["law"],
                 "metrics": result.get("Ok"),
                 "error": result.get("Err"),
+                "convergence": p["convergence"],
             }
         )
     return out
