@@ -1,79 +1,159 @@
-//! The figures of docs/scenarios.md section 8, drawn from a [`Recorder`].
+//! The figures of docs/scenarios.md section 8, drawn from a [`Recorder`] in the style of
+//! [`crate::plot::Chart`]: legends beside the data, limits and the dead zone drawn, the
+//! first cycle beside the last, one panel per axis where the scales differ.
 
-use crate::plot::Chart;
+use crate::plot::{Chart, Panels};
 use crate::record::{Kept, Recorder};
 use anyhow::Result;
+use cdpr_sim::metrics::DEAD_ZONE_M;
 use std::path::Path;
+
+/// What a run's figures are read against.
+pub struct RunContext<'a> {
+    /// Run name.
+    pub name: &'a str,
+    /// Least and greatest tension (N).
+    pub tension_limits: (f64, f64),
+    /// A note for a run that did not track to the end (held by the supervisor, stopped).
+    pub note: Option<String>,
+}
 
 fn cycle_time(cycle: &[Kept]) -> impl Fn(&Kept) -> f64 + '_ {
     let t0 = cycle.first().map(|k| k.t).unwrap_or(0.0);
     move |k: &Kept| k.t - t0
 }
 
-/// Draws the five per-run figures into `dir`.
-pub fn run_figures(dir: &Path, name: &str, rec: &Recorder) -> Result<()> {
-    let cycle = rec.figure_cycle();
+/// A series over one cycle against time in the cycle.
+fn over_cycle(cycle: &[Kept], f: impl Fn(&Kept) -> f64) -> Vec<(f64, f64)> {
     let tc = cycle_time(cycle);
-    Chart::new(
-        &format!("{name}: desired path and end-effector path (last cycle)"),
-        "x (m)",
-        "y (m)",
+    cycle.iter().map(|k| (tc(k), f(k))).collect()
+}
+
+/// The path figure of a run: the desired and actual x-y paths to scale (start dot,
+/// direction arrow) above phi against time in the cycle.
+fn path_figure(title: &str, cycle: &[Kept]) -> Panels {
+    let xy = Chart::new("x-y plane, to scale", "x (m)", "y (m)")
+        .equal_aspect()
+        .line(
+            "desired q_d",
+            cycle.iter().map(|k| (k.desired[0], k.desired[1])).collect(),
+        )
+        .line(
+            "end-effector q",
+            cycle.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
+        );
+    let phi = Chart::new("orientation phi", "time in cycle (s)", "phi (rad)")
+        .line("desired q_d", over_cycle(cycle, |k| k.desired[2]))
+        .line("end-effector q", over_cycle(cycle, |k| k.pose[2]));
+    Panels::new(title).path_panel(xy).panel(phi, 230)
+}
+
+/// Draws the five per-run figures into `dir`.
+pub fn run_figures(dir: &Path, ctx: &RunContext<'_>, rec: &Recorder) -> Result<()> {
+    let name = ctx.name;
+    let cycle = rec.figure_cycle();
+    let note = ctx
+        .note
+        .as_ref()
+        .map(|n| format!(" ({n})"))
+        .unwrap_or_default();
+    path_figure(
+        &format!("{name}: desired and actual path, last cycle{note}"),
+        cycle,
     )
-    .line(
-        "desired q_d",
-        cycle.iter().map(|k| (k.desired[0], k.desired[1])).collect(),
-    )
-    .line(
-        "end-effector q",
-        cycle.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
-    )
-    .equal_aspect()
     .save(dir, "path")?;
-    Chart::new(
-        &format!("{name}: norms of the tracking errors (last cycle)"),
+
+    // the first cycle beside the last: the learning the metrics speak of
+    let first = &rec.first_cycle;
+    let both = !first.is_empty() && first.as_ptr() != cycle.as_ptr() && first.len() > 1;
+    let last_label = if both { "last cycle" } else { "the cycle" };
+    let mut ep = Chart::new(
+        "position error |e_p| = |(e_x, e_y)|",
         "time in cycle (s)",
-        "norm (m, rad mixed; m/s for r)",
+        "|e_p| (m)",
     )
-    .line("|e|", cycle.iter().map(|k| (tc(k), k.e_norm)).collect())
-    .line("|r|", cycle.iter().map(|k| (tc(k), k.r_norm)).collect())
+    .y_from_zero()
+    .band(
+        format!("dead-zone tunnel |e_p| <= {DEAD_ZONE_M} m"),
+        0.0,
+        DEAD_ZONE_M,
+    );
+    let mut r = Chart::new(
+        "filtered error |r| = |e_dot + eta e|",
+        "time in cycle (s)",
+        "|r| (m/s and rad/s mixed)",
+    )
+    .y_from_zero();
+    if both {
+        ep = ep.line("cycle 1", over_cycle(first, |k| k.e_p));
+        r = r.line("cycle 1", over_cycle(first, |k| k.r_norm));
+    }
+    ep = ep.line(last_label, over_cycle(cycle, |k| k.e_p));
+    r = r.line(last_label, over_cycle(cycle, |k| k.r_norm));
+    Panels::new(&format!(
+        "{name}: tracking errors, {}{note}",
+        if both {
+            "first and last cycle"
+        } else {
+            "last cycle"
+        }
+    ))
+    .panel(ep, 330)
+    .panel(r, 300)
     .save(dir, "errors")?;
+
     let cables = cycle.first().map(|k| k.cables).unwrap_or(0);
+    let (tau_min, tau_max) = ctx.tension_limits;
+    let peak = cycle
+        .iter()
+        .flat_map(|k| k.tensions[..k.cables].iter().copied())
+        .fold(f64::NEG_INFINITY, f64::max);
+    // tau_max is drawn when the tensions come near it; otherwise the title gives it
+    let near_max = peak > 0.5 * tau_max;
     let mut tensions = Chart::new(
-        &format!("{name}: cable tensions (last cycle)"),
+        &format!(
+            "{name}: cable tensions, last cycle{}{note}",
+            if near_max {
+                String::new()
+            } else {
+                format!(" (tau_max = {tau_max} N, off the scale)")
+            }
+        ),
         "time in cycle (s)",
         "tension (N)",
-    );
+    )
+    .y_from_zero()
+    .hline(format!("tau_min = {tau_min} N"), tau_min);
+    if near_max {
+        tensions = tensions.hline(format!("tau_max = {tau_max} N"), tau_max);
+    }
     for i in 0..cables {
         tensions = tensions.line(
             format!("cable {}", i + 1),
-            cycle.iter().map(|k| (tc(k), k.tensions[i])).collect(),
+            over_cycle(cycle, |k| k.tensions[i]),
         );
     }
     tensions.save(dir, "tensions")?;
+
     let all = &rec.decimated;
-    Chart::new(
-        &format!("{name}: network output f_hat (whole run)"),
-        "time (s)",
-        "f_hat (N, N, N m)",
-    )
-    .line(
-        "f_hat_x (N)",
-        all.iter().map(|k| (k.t, k.f_hat[0])).collect(),
-    )
-    .line(
-        "f_hat_y (N)",
-        all.iter().map(|k| (k.t, k.f_hat[1])).collect(),
-    )
-    .line(
-        "f_hat_phi (N m)",
-        all.iter().map(|k| (k.t, k.f_hat[2])).collect(),
-    )
+    let axis = |i: usize, label: &str, unit: &str| {
+        Chart::new(label, "time (s)", unit)
+            .line("", all.iter().map(|k| (k.t, k.f_hat[i])).collect())
+            .colours_from(i)
+    };
+    Panels::new(&format!(
+        "{name}: network output f_hat, whole run, one scale per axis{note}"
+    ))
+    .panel(axis(0, "f_hat_x", "f_hat_x (N)"), 230)
+    .panel(axis(1, "f_hat_y", "f_hat_y (N)"), 230)
+    .panel(axis(2, "f_hat_phi", "f_hat_phi (N m)"), 230)
     .save(dir, "fhat")?;
     Chart::new(
-        &format!("{name}: Frobenius norm of the weights (whole run)"),
+        &format!("{name}: Frobenius norm of the weights, whole run{note}"),
         "time (s)",
         "|W|_F",
     )
+    .y_from_zero()
     .line("|W|_F", all.iter().map(|k| (k.t, k.w_norm)).collect())
     .save(dir, "weights_norm")?;
     Ok(())
@@ -101,43 +181,61 @@ pub fn dead_zone_figure(dir: &Path) -> Result<()> {
 /// Fig. 15: `|tau0|` over the last cycle, PD-type against AAN.
 pub fn effort_comparison(dir: &Path, aan: &Recorder, pd: &Recorder) -> Result<()> {
     let (a, p) = (aan.figure_cycle(), pd.figure_cycle());
-    let (ta, tp) = (cycle_time(a), cycle_time(p));
     Chart::new(
         "Fig. 15: norm of tau0, PD-type (23) against AAN (10), last cycle",
         "time in cycle (s)",
         "|tau0| (N, N m mixed)",
     )
-    .line(
-        "AAN (sim2)",
-        a.iter().map(|k| (ta(k), k.tau0_norm)).collect(),
-    )
-    .line(
-        "PD-type (sim3)",
-        p.iter().map(|k| (tp(k), k.tau0_norm)).collect(),
-    )
+    .y_from_zero()
+    .line("AAN (sim2)", over_cycle(a, |k| k.tau0_norm))
+    .line("PD-type (sim3)", over_cycle(p, |k| k.tau0_norm))
     .save(dir, "fig15_effort")
 }
 
-/// Fig. 16: desired path, AAN path and PD path in the x-y plane, last cycle.
+/// Fig. 16: desired, AAN and PD paths in the x-y plane (last cycle), and since the paths
+/// lie within a line width of each other, their position errors and the difference below.
 pub fn path_comparison(dir: &Path, aan: &Recorder, pd: &Recorder) -> Result<()> {
     let (a, p) = (aan.figure_cycle(), pd.figure_cycle());
-    Chart::new(
-        "Fig. 16: desired path, AAN and PD-type paths (last cycle)",
-        "x (m)",
-        "y (m)",
+    let mut xy = Chart::new("x-y plane, to scale", "x (m)", "y (m)").equal_aspect();
+    xy = xy
+        .line(
+            "desired",
+            a.iter().map(|k| (k.desired[0], k.desired[1])).collect(),
+        )
+        .line(
+            "AAN (sim2)",
+            a.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
+        )
+        .line(
+            "PD-type (sim3)",
+            p.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
+        );
+    let errors = Chart::new(
+        "the paths overlap at this scale: their position errors",
+        "time in cycle (s)",
+        "|e_p| (m)",
     )
-    .line(
-        "desired",
-        a.iter().map(|k| (k.desired[0], k.desired[1])).collect(),
+    .y_from_zero()
+    .line("AAN (sim2)", over_cycle(a, |k| k.e_p))
+    .line("PD-type (sim3)", over_cycle(p, |k| k.e_p))
+    .colours_from(1);
+    // both recorders keep the same samples of the cycle (same dt, period and stride)
+    let diff: Vec<(f64, f64)> = over_cycle(a, |k| k.e_p)
+        .into_iter()
+        .zip(p.iter().map(|k| k.e_p))
+        .map(|((t, ea), ep)| (t, (ep - ea) * 1000.0))
+        .collect();
+    let difference = Chart::new(
+        "difference: below 0 the PD-type error is smaller",
+        "time in cycle (s)",
+        "|e_p| PD - |e_p| AAN (mm)",
     )
-    .line(
-        "AAN (sim2)",
-        a.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
-    )
-    .line(
-        "PD-type (sim3)",
-        p.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
-    )
-    .equal_aspect()
-    .save(dir, "fig16_paths")
+    .hline("equal errors", 0.0)
+    .line("PD - AAN", diff)
+    .colours_from(4);
+    Panels::new("Fig. 16: desired, AAN and PD-type paths, last cycle")
+        .path_panel(xy)
+        .panel(errors, 250)
+        .panel(difference, 230)
+        .save(dir, "fig16_paths")
 }

@@ -69,8 +69,8 @@ pub struct Kept {
     pub pose: [f64; 3],
     /// Desired pose.
     pub desired: [f64; 3],
-    /// `|e|`.
-    pub e_norm: f64,
+    /// `|e_p| = |(e_x, e_y)|` (m).
+    pub e_p: f64,
     /// `|r|`.
     pub r_norm: f64,
     /// `|tau0|` (N).
@@ -117,6 +117,8 @@ pub struct Recorder {
     pub last_cycle: Vec<Kept>,
     /// The previous complete cycle (in case the last is partial).
     pub previous_cycle: Vec<Kept>,
+    /// The first cycle (kept when the second starts).
+    pub first_cycle: Vec<Kept>,
     /// Every `stride`-th sample of the whole run.
     pub decimated: Vec<Kept>,
     run_stride: u64,
@@ -158,6 +160,7 @@ impl Recorder {
             },
             last_cycle: Vec::new(),
             previous_cycle: Vec::new(),
+            first_cycle: Vec::new(),
             decimated: Vec::new(),
             run_stride: 1,
             cycle_stride: 1,
@@ -239,6 +242,9 @@ impl Observer for Recorder {
             result.map_err(|e| self.io(e))?;
         }
         if s.cycle != self.current_cycle {
+            if self.current_cycle == 1 {
+                self.first_cycle = self.last_cycle.clone();
+            }
             self.current_cycle = s.cycle;
             self.in_cycle = 0;
             std::mem::swap(&mut self.previous_cycle, &mut self.last_cycle);
@@ -253,7 +259,7 @@ impl Observer for Recorder {
                 t: s.t,
                 pose: p.into(),
                 desired: d.into(),
-                e_norm: (p - d).norm(),
+                e_p: (p - d).xy().norm(),
                 r_norm: c.filtered_error.norm(),
                 tau0_norm: c.tau0.norm(),
                 tensions: core::array::from_fn(|i| s.tensions.get(i).copied().unwrap_or(f64::NAN)),

@@ -1,158 +1,100 @@
 //! `report.md` of `reproduce`: each of the paper's claims beside the measured value and a
 //! plain verdict, the figures inline, and the table of reconstruction choices.
 
-use crate::commands::sim::{PAPER_RATIO, Reproduction};
 use crate::plot::Chart;
 use anyhow::Result;
-use cdpr_sim::Scenario;
-use cdpr_sim::run::RunOptions;
-use cdpr_sim::sweep::{ParamRange, SweepPoint, sweep};
+use cdpr_sim::paper::{self, Reproduction, Source};
+use cdpr_sim::sweep::{ParamRange, SweepPoint};
 use std::fmt::Write;
 use std::path::Path;
 
 /// The choices table, from docs/choices.md (single source).
 const CHOICES: &str = include_str!("../../../docs/choices.md");
 
-/// Dead-zone width the claims use (m): `|e|` below this counts as inside the tunnel.
-pub const DEAD_ZONE_M: f64 = 0.05;
-
-fn verdict(ok: bool) -> &'static str {
-    if ok { "holds" } else { "does not hold" }
-}
-
-/// One claim row: (claim, paper, measured, verdict).
-fn claims(r: &Reproduction) -> Vec<(String, String, String, String)> {
-    let [s1, s2, s3] = &r.sims;
-    let last = |s: &cdpr_sim::run::RunSummary| s.last_cycle().cloned().unwrap_or_default();
-    let (l1, l2, l3) = (last(s1), last(s2), last(s3));
-    let min_tension = s1
-        .cycles
-        .iter()
-        .map(|c| c.min_tension_n)
-        .fold(f64::INFINITY, f64::min);
-    let w2 = s2
-        .cycles
-        .get(1)
-        .map(|c| c.final_w_hat_norm)
-        .unwrap_or(f64::NAN);
-    let first_sag = s1
-        .cycles
-        .first()
-        .map(|c| c.max_position_error_m)
-        .unwrap_or(f64::NAN);
-    let frac = w2 / r.w_start_sim2;
-    vec![
-        (
-            "sim1: stable tracking, error mainly from the dead zone (Figs. 5-6)".into(),
-            "bounded error inside the tunnel".into(),
-            format!(
-                "last-cycle RMS |e_p| = {:.4} m (dead zone {DEAD_ZONE_M} m)",
-                l1.rms_position_error_m
-            ),
-            verdict(l1.rms_position_error_m < DEAD_ZONE_M).into(),
-        ),
-        (
-            "sim1: the network learns gravity slowly (docs/scenarios.md section 7 expects a first-cycle sag of about 0.2 m)".into(),
-            "about 0.2 m".into(),
-            format!("cycle-1 max |e_p| = {first_sag:.3} m"),
-            verdict((0.1..0.3).contains(&first_sag)).into(),
-        ),
-        (
-            "sim1: positive tensions in every cable (Fig. 7)".into(),
-            ">= tau_min = 5 N".into(),
-            format!("least tension over 20 cycles = {min_tension:.3} N"),
-            verdict(min_tension >= 5.0 - 1e-9).into(),
-        ),
-        (
-            "sim2: the NN term decreases rapidly toward zero (Figs. 13-14)".into(),
-            "|W| fades within a few cycles".into(),
-            format!(
-                "|W| after 2 cycles = {w2:.4} ({:.2}% of its start {:.3})",
-                100.0 * frac,
-                r.w_start_sim2
-            ),
-            verdict(frac < 0.05).into(),
-        ),
-        (
-            "sim3 vs sim2: PD-type effort higher, last cycle (Fig. 15)".into(),
-            format!("ratio {PAPER_RATIO} (230% higher)"),
-            format!(
-                "ratio {:.2} ({:.3} N s over {:.3} N s)",
-                r.ratio, l3.effort_integral, l2.effort_integral
-            ),
-            format!(
-                "{} (higher); the size differs from the paper's",
-                verdict(r.ratio > 1.0)
-            ),
-        ),
-        (
-            "sim3 vs sim2: PD-type position error smaller (Fig. 16)".into(),
-            "smaller".into(),
-            format!(
-                "RMS |e_p| PD {:.4} m, AAN {:.4} m",
-                l3.rms_position_error_m, l2.rms_position_error_m
-            ),
-            verdict(l3.rms_position_error_m < l2.rms_position_error_m).into(),
-        ),
-    ]
-}
-
-/// The claims as a Markdown table (also printed by `reproduce`).
+/// The claims as a Markdown table (also printed by `reproduce`): who claims what, the
+/// measurement, and a verdict that says what was compared.
 pub fn claims_table(r: &Reproduction) -> String {
-    let mut s = String::from("| claim | paper | measured | verdict |\n|---|---|---|---|\n");
+    let mut s = String::from(
+        "| claim | source | expected | measured | verdict: what was compared |\n|---|---|---|---|---|\n",
+    );
     let cell = |t: &str| t.replace('|', "\\|");
-    for (c, p, m, v) in claims(r) {
+    for c in r.claims() {
+        let source = match c.source {
+            Source::Paper(fig) => format!("paper, {fig}"),
+            Source::Specification => {
+                "scenario specification (docs/scenarios.md section 7), not the paper".into()
+            }
+        };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} |",
-            cell(&c),
-            cell(&p),
-            cell(&m),
-            cell(&v)
+            "| {} | {} | {} | {} | {} |",
+            cell(c.claim),
+            cell(&source),
+            cell(&c.expected),
+            cell(&c.measured),
+            cell(&c.compared)
         );
     }
     s
 }
 
-/// The assist-as-needed picture: last-cycle effort and RMS error against subject ability,
-/// both laws, starting from sim1's weights like sim2/sim3. Returns the points.
-pub fn ability_curve(out: &Path) -> Result<Vec<SweepPoint>> {
-    let base = Scenario::resolve("sim2")?;
-    let w = cdpr_sim::weights::load(
-        &out.join("sim1").join("weights.csv"),
-        base.controller.config().neurons(),
+/// The assist-as-needed picture of the ability sweep: last-cycle effort and RMS error
+/// against subject ability, both laws, and `ability_sweep.csv` beside them.
+pub fn ability_figures(out: &Path, points: &[SweepPoint]) -> Result<()> {
+    let params = [ParamRange::parse(paper::ABILITY_RANGE)?];
+    crate::output::write_atomic(
+        &out.join("ability_sweep.csv"),
+        crate::commands::design::sweep_csv(&params, points).as_bytes(),
     )?;
-    let params = [ParamRange::parse("subject.ability=0:1:11")?];
-    let options = RunOptions {
-        cycles: Some(3),
-        initial_weights: Some(w),
-    };
-    let points = sweep(&base, &params, true, &options, &|| {})?;
     let series =
         |law: &str, f: &dyn Fn(&cdpr_sim::metrics::CycleMetrics) -> f64| -> Vec<(f64, f64)> {
             points
                 .iter()
                 .filter(|p| p.law == law)
-                .filter_map(|p| p.result.as_ref().ok().map(|m| (p.values[0].1, f(m))))
+                .map(|p| {
+                    let v = p.result.as_ref().map_or(f64::NAN, f);
+                    (p.values[0].1, v)
+                })
                 .collect()
         };
-    Chart::new(
-        "Assist as needed: robot effort against subject ability (last of 3 cycles)",
+    let failed: Vec<(f64, String)> = points
+        .iter()
+        .filter_map(|p| {
+            p.result.as_ref().err().map(|e| {
+                let law = if p.law == "pd" { "PD-type" } else { "AAN" };
+                (p.values[0].1, format!("{law}: {e}"))
+            })
+        })
+        .collect();
+    let cycles = paper::ABILITY_CYCLES;
+    let mut effort = Chart::new(
+        &format!(
+            "Assist as needed: robot effort against subject ability (last of {cycles} cycles)"
+        ),
         "subject ability beta",
         "effort sum |tau0| dt (N s)",
     )
+    .markers()
     .line("AAN (10)", series("aan", &|m| m.effort_integral))
     .line("PD-type (23)", series("pd", &|m| m.effort_integral))
-    .save(out, "ability_effort")?;
-    Chart::new(
-        "Tracking error against subject ability (last of 3 cycles)",
+    .y_from_zero();
+    let mut error = Chart::new(
+        &format!("Tracking error against subject ability (last of {cycles} cycles)"),
         "subject ability beta",
         "RMS position error (m)",
     )
+    .markers()
     .line("AAN (10)", series("aan", &|m| m.rms_position_error_m))
     .line("PD-type (23)", series("pd", &|m| m.rms_position_error_m))
-    .save(out, "ability_error")?;
-    Ok(points)
+    .hline("dead-zone tunnel 0.05 m", cdpr_sim::metrics::DEAD_ZONE_M)
+    .y_from_zero();
+    for (x, why) in &failed {
+        effort = effort.failed(*x, why);
+        error = error.failed(*x, why);
+    }
+    effort.save(out, "ability_effort")?;
+    error.save(out, "ability_error")?;
+    Ok(())
 }
 
 /// The whole report.
@@ -175,11 +117,16 @@ pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
     s.push_str(&claims_table(r));
     let _ = writeln!(
         s,
-        "\nThe PD-to-AAN effort ratio differs from the paper's 3.3 because the paper's subject model is"
+        "\nThe PD-to-AAN effort ratio differs from the paper's {} because the paper's subject model is",
+        paper::PAPER_EFFORT_RATIO
     );
     let _ = writeln!(
         s,
-        "unknown (docs/scenarios.md section 7); the qualitative claim, more effort for a smaller error, is what is checked.\n"
+        "unknown (docs/scenarios.md section 7): the direction, more effort for a smaller error, is the paper's; the size is not."
+    );
+    let _ = writeln!(
+        s,
+        "The thresholds are those of `cdpr_sim::paper`, which the tests use too.\n"
     );
     let _ = writeln!(s, "## Per-cycle numbers (last cycle)\n");
     let _ = writeln!(
@@ -233,7 +180,8 @@ pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
     let _ = writeln!(s, "## Assist as needed: effort against subject ability\n");
     let _ = writeln!(
         s,
-        "sim2's setting (rho = 0.1, sim1's weights) with the subject's ability swept from 0 to 1, 3 cycles each.\n"
+        "sim2's setting (rho = 0.1, sim1's weights) with the subject's ability swept from 0 to 1, {} cycles each; every point with every metric is in `ability_sweep.csv`.\n",
+        paper::ABILITY_CYCLES
     );
     let _ = writeln!(
         s,

@@ -303,13 +303,9 @@ fn run_json(dir: &Path, name: &str) -> Result<Value> {
             Some(s) => Some(s),
             None => read_session(dir)?,
         },
-        "dead_zone_m": DEAD_ZONE_M,
+        "dead_zone_m": cdpr_sim::metrics::DEAD_ZONE_M,
     }))
 }
-
-/// Radius of the dead-zone tunnel drawn around the desired path (m): the error the law
-/// leaves to the subject after learning (docs/scenarios.md, Figs. 5-6 of the paper).
-pub const DEAD_ZONE_M: f64 = 0.05;
 
 /// A table file of a study folder (`sweep.csv`, `robustness.csv`) as rows of text.
 fn study_table(dir: &Path) -> Result<Option<Value>> {
@@ -635,7 +631,7 @@ pub fn start_live(
     let info = json!({
         "name": name,
         "robot": robot_json(robot),
-        "dead_zone_m": DEAD_ZONE_M,
+        "dead_zone_m": cdpr_sim::metrics::DEAD_ZONE_M,
         "live": true,
     });
     let index = json!({"runs": [name], "table": Value::Null, "live": true});

@@ -1017,3 +1017,90 @@ fn a_two_parameter_sweep_draws_heat_maps_and_names_the_best_point() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is not a metric of a cycle"));
 }
+
+/// A chattering run (the paper's gait at T = 1.5 s, hip at 0.90 m, raw e_ddot) prints one
+/// warning line naming accel_filter_time, and its summary.json flags the cycles; the
+/// per-axis, effort-split and rate metrics and the convergence are in it.
+#[test]
+fn simulate_warns_of_chatter_and_summary_has_the_new_metrics() {
+    let dir = scratch("chatter");
+    let file = dir.join("fast.toml");
+    std::fs::write(
+        &file,
+        "name = \"fast\"\ncycles = 2\n[trajectory]\nkind = \"gait\"\nperiod = 1.5\nhip = [0.0, 0.90]\n\
+         [controller]\naccel_filter_time = 0.0\n[subject]\nkind = \"resisting\"\n",
+    )
+    .unwrap();
+    let out = dir.join("run");
+    let o = cdpr(&[
+        "simulate",
+        file.to_str().unwrap(),
+        "--summary-only",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let warnings: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("warning:"))
+        .collect();
+    assert_eq!(warnings.len(), 1, "{stderr}");
+    assert!(
+        warnings[0].contains("controller.accel_filter_time = 0.005"),
+        "{stderr}"
+    );
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert!(!s["chatter"]["cycles"].as_array().unwrap().is_empty());
+    assert!(s["chatter"]["warning"].is_string());
+    let c = &s["cycles"][1];
+    for key in [
+        "rms_e_x_m",
+        "rms_e_y_m",
+        "rms_e_phi_rad",
+        "max_e_x_m",
+        "max_e_y_m",
+        "weight_support_integral",
+        "assistance_integral",
+        "nn_share",
+        "max_tension_rate_n_per_ms",
+        "p99_tension_rate_n_per_ms",
+        "f_hat_flip_fraction",
+    ] {
+        assert!(c[key].is_f64(), "{key}: {c}");
+    }
+    assert_eq!(c["chatter"], true);
+    assert!(s["convergence"]["asymptotic_rms_position_error_m"].is_f64());
+}
+
+/// `reproduce` labels who makes each claim, says what each verdict compared, and writes the
+/// ability sweep as a CSV beside its figures.
+#[test]
+fn reproduce_report_says_what_each_verdict_compared() {
+    let dir = scratch("reproduce");
+    let out = dir.join("paper");
+    let o = cdpr(&["reproduce", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("| verdict: what was compared |"),
+        "{report}"
+    );
+    assert!(report.contains("direction holds (ratio 9.4"), "{report}");
+    assert!(report.contains("size 9.4"), "{report}");
+    assert!(report.contains("scenario specification (docs/scenarios.md section 7), not the paper"));
+    let csv = std::fs::read_to_string(out.join("ability_sweep.csv")).unwrap();
+    // a header and 11 abilities for each law
+    assert_eq!(csv.lines().count(), 23, "{csv}");
+    assert!(csv.lines().any(|l| l.starts_with("0,pd,failed,")), "{csv}");
+    for f in [
+        "ability_effort.png",
+        "ability_error.svg",
+        "sim1/errors.png",
+        "fig16_paths.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

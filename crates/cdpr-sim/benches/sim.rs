@@ -30,7 +30,13 @@ fn gait_cycle(c: &mut Criterion) {
     });
     g.sample_size(10);
     g.bench_function("reproduce_summary_only", |b| {
-        b.iter(|| black_box(cdpr_sim::run::run_paper().unwrap()[2].cycles.len()))
+        b.iter(|| {
+            black_box(
+                cdpr_sim::paper::Reproduction::run().unwrap().sims[2]
+                    .cycles
+                    .len(),
+            )
+        })
     });
     let batch: Vec<Scenario> = (1..=8)
         .map(|seed| {

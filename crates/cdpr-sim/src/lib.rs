@@ -17,6 +17,7 @@ pub mod emulator;
 pub mod faults;
 pub mod input;
 pub mod metrics;
+pub mod paper;
 pub mod plant;
 pub mod rng;
 pub mod robot_file;

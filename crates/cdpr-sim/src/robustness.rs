@@ -8,9 +8,6 @@ use crate::run::{RunOptions, RunSummary};
 use crate::{Scenario, SimError};
 use serde::Serialize;
 
-/// Last-cycle RMS position error (m) below which a tracked run is also inside the dead zone.
-pub const DEAD_ZONE_RMS_M: f64 = 0.05;
-
 /// Largest drift of the body after a trip (m) for a hold to count as holding it (`held` or
 /// `degraded`); more is a fall, whatever the supervisor's state says.
 pub const MAX_DRIFT_AFTER_TRIP_M: f64 = 0.05;

@@ -531,17 +531,3 @@ fn run_with<const N: usize>(
     }
     Ok(summary)
 }
-
-/// The paper's three simulations, summary only: sim1, then sim2 and sim3 from sim1's final
-/// weights (docs/scenarios.md section 7). `reproduce` does the same with files and figures.
-pub fn run_paper() -> Result<[RunSummary; 3], SimError> {
-    let builtin = |name: &str| Scenario::resolve(name);
-    let s1 = run(&builtin("sim1")?, &RunOptions::default(), &mut ())?;
-    let from = RunOptions {
-        cycles: None,
-        initial_weights: Some(s1.final_weights.clone()),
-    };
-    let s2 = run(&builtin("sim2")?, &from, &mut ())?;
-    let s3 = run(&builtin("sim3")?, &from, &mut ())?;
-    Ok([s1, s2, s3])
-}

@@ -403,12 +403,15 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             vec![points[0].law.as_str()]
         };
         for (col, label, get) in METRICS {
-            let mut chart = Chart::new(&format!("{label} against {key} (last cycle)"), key, label);
+            let mut chart = Chart::new(&format!("{label} against {key} (last cycle)"), key, label)
+                .markers()
+                .y_from_zero();
             for law in &laws {
+                // a failed point is a gap in its line, with a cross and its reason
                 let pts = points
                     .iter()
                     .filter(|p| p.law == *law)
-                    .filter_map(|p| p.result.as_ref().ok().map(|m| (p.values[0].1, get(m))))
+                    .map(|p| (p.values[0].1, p.result.as_ref().map_or(f64::NAN, get)))
                     .collect();
                 chart = chart.line(
                     if *law == "aan" {
@@ -418,6 +421,11 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
                     },
                     pts,
                 );
+            }
+            for p in points.iter().filter(|p| laws.contains(&p.law.as_str())) {
+                if let Err(why) = &p.result {
+                    chart = chart.failed(p.values[0].1, &format!("{}: {why}", p.law));
+                }
             }
             chart.save(&out, col)?;
         }
@@ -578,10 +586,11 @@ impl Objective {
                     .and_then(|m| metric(m, &self.metric))
                     .unwrap_or(f64::NAN);
                 format!(
-                    "best point: {} (law {}): {} = {value}, the smallest of the {} of {} runs that meet {}",
+                    "best point: {} (law {}): {} = {}, the smallest of the {} of {} runs that meet {}",
                     at.join(", "),
                     p.law,
                     self.metric,
+                    cdpr_core::math::Short(value),
                     best.feasible,
                     points.len(),
                     self.constraint_text()
@@ -664,7 +673,9 @@ fn grid_charts(
     Ok(())
 }
 
-fn sweep_csv(params: &[ParamRange], points: &[SweepPoint]) -> String {
+/// sweep.csv: one row per point, the swept values, law, status, every metric and the reason
+/// of a failed point (also the ability sweep of `reproduce`).
+pub(crate) fn sweep_csv(params: &[ParamRange], points: &[SweepPoint]) -> String {
     let mut s = String::new();
     for p in params {
         let _ = write!(s, "{},", p.label());

@@ -6,8 +6,7 @@ use crate::plot::Chart;
 use anyhow::{Result, bail};
 use cdpr_sim::Scenario;
 use cdpr_sim::robustness::{
-    DEAD_ZONE_RMS_M, FaultCase, MAX_DRIFT_AFTER_TRIP_M, Outcome, RobustnessRow, catalogue,
-    evaluate, monte_carlo,
+    FaultCase, MAX_DRIFT_AFTER_TRIP_M, Outcome, RobustnessRow, catalogue, evaluate, monte_carlo,
 };
 use cdpr_sim::run::{RunOptions, initial_weights, robot_file};
 use clap::Args;
@@ -165,7 +164,7 @@ fn summary_table(rows: &[RobustnessRow]) -> String {
         match r.outcome {
             Outcome::Tracked => {
                 e[0] += 1;
-                e[1] += (r.rms_error_m < DEAD_ZONE_RMS_M) as usize;
+                e[1] += (r.rms_error_m < cdpr_sim::metrics::DEAD_ZONE_M) as usize;
             }
             Outcome::Held => e[2] += 1,
             Outcome::Degraded => e[3] += 1,
@@ -190,6 +189,32 @@ fn summary_table(rows: &[RobustnessRow]) -> String {
     s
 }
 
+/// One strip per outcome: a run is a dot coloured by what the supervisor made of it, never
+/// joined to its neighbours (they are independent runs).
+fn by_outcome(
+    mut chart: Chart,
+    rows: &[&RobustnessRow],
+    x: impl Fn(&RobustnessRow) -> f64,
+) -> Chart {
+    use cdpr_sim::robustness::Outcome;
+    // every outcome keeps its colour in every chart (blue, red, green, orange); an outcome
+    // with no run has no legend entry
+    for (outcome, label) in [
+        (Outcome::Tracked, "tracked"),
+        (Outcome::Unsafe, "unsafe"),
+        (Outcome::Held, "held by the supervisor"),
+        (Outcome::Degraded, "degraded (a cable lost, held)"),
+    ] {
+        let pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.outcome == outcome)
+            .map(|r| (x(r), r.rms_error_m))
+            .collect();
+        chart = chart.line(format!("{label}: RMS |e_p|, last cycle"), pts);
+    }
+    chart
+}
+
 fn plots(out: &std::path::Path, rows: &[RobustnessRow]) -> Result<()> {
     let mut families: Vec<&str> = rows
         .iter()
@@ -197,40 +222,31 @@ fn plots(out: &std::path::Path, rows: &[RobustnessRow]) -> Result<()> {
         .map(|r| r.fault.as_str())
         .collect();
     families.dedup();
+    let tunnel = cdpr_sim::metrics::DEAD_ZONE_M;
     for f in families {
         let sel: Vec<&RobustnessRow> = rows.iter().filter(|r| r.fault == f).collect();
         let unit = sel[0].unit.clone();
-        Chart::new(
-            &format!("{f}: last-cycle position error against fault size"),
+        let chart = Chart::new(
+            &format!("{f}: last-cycle position error against fault size, by outcome"),
             &format!("{} ({unit})", sel[0].parameter),
-            "position error (m)",
+            "RMS position error (m)",
         )
-        .line(
-            "RMS |e_p|",
-            sel.iter().map(|r| (r.size, r.rms_error_m)).collect(),
-        )
-        .line(
-            "max |e_p|",
-            sel.iter().map(|r| (r.size, r.max_error_m)).collect(),
-        )
-        .save(out, &format!("robustness_{f}"))?;
+        .points_only()
+        .y_from_zero()
+        .hline(format!("dead-zone tunnel {tunnel} m"), tunnel);
+        by_outcome(chart, &sel, |r| r.size).save(out, &format!("robustness_{f}"))?;
     }
     let mc: Vec<&RobustnessRow> = rows.iter().filter(|r| r.fault == "monte_carlo").collect();
     if !mc.is_empty() {
-        Chart::new(
-            "Monte Carlo trials: last-cycle position error",
+        let chart = Chart::new(
+            "Monte Carlo trials: last-cycle position error, by outcome",
             "trial",
-            "position error (m)",
+            "RMS position error (m)",
         )
-        .line(
-            "RMS |e_p|",
-            mc.iter().map(|r| (r.size, r.rms_error_m)).collect(),
-        )
-        .line(
-            "max |e_p|",
-            mc.iter().map(|r| (r.size, r.max_error_m)).collect(),
-        )
-        .save(out, "robustness_monte_carlo")?;
+        .points_only()
+        .y_from_zero()
+        .hline(format!("dead-zone tunnel {tunnel} m"), tunnel);
+        by_outcome(chart, &mc, |r| r.size).save(out, "robustness_monte_carlo")?;
     }
     Ok(())
 }
@@ -279,7 +295,8 @@ fn markdown(
     );
     let _ = writeln!(
         s,
-        "zone\" counts tracked runs whose last-cycle RMS error is below {DEAD_ZONE_RMS_M} m. The supervisor is software, not a"
+        "zone\" counts tracked runs whose last-cycle RMS error is below {} m. The supervisor is software, not a",
+        cdpr_sim::metrics::DEAD_ZONE_M
     );
     let _ = writeln!(s, "certified safety function.\n");
     let _ = writeln!(s, "## Outcomes\n");

@@ -7,7 +7,7 @@ use crate::record::{RecordOptions, Recorder};
 use crate::report;
 use crate::view::{Live, LiveObserver};
 use anyhow::{Context, Result, bail};
-use cdpr_core::math::Wrench;
+use cdpr_sim::paper;
 use cdpr_sim::run::RunSummary;
 use cdpr_sim::{RunOptions, Scenario, run, weights};
 use clap::{Args, Subcommand};
@@ -198,7 +198,22 @@ fn simulate_into(
         weights::to_csv(&summary.final_weights).as_bytes(),
     )?;
     if record.figures && !rec.last_cycle.is_empty() {
-        figures::run_figures(dir, &scenario.name, &rec)?;
+        let robot = cdpr_sim::run::robot_file(scenario)?;
+        let sup = &summary.supervisor;
+        let note = match (&sup.reason, sup.tripped_at_s) {
+            (Some(reason), Some(t)) => Some(format!(
+                "supervisor {} from t = {t:.3} s: {reason}",
+                sup.final_state
+            )),
+            _ if !summary.complete => Some("the run stopped early".into()),
+            _ => None,
+        };
+        let ctx = figures::RunContext {
+            name: &scenario.name,
+            tension_limits: (robot.tension_min, robot.tension_max),
+            note,
+        };
+        figures::run_figures(dir, &ctx, &rec)?;
     }
     manifest::write_run(dir, started, scenario, record, summary.cables)?;
     Ok((summary, rec))
@@ -452,115 +467,60 @@ fn warn_chatter(s: &RunSummary) {
     }
 }
 
-/// What `reproduce` computed, for the report.
-pub struct Reproduction {
-    /// Summaries of sim1, sim2, sim3.
-    pub sims: [RunSummary; 3],
-    /// sim3 effort over sim2 effort, last cycle.
-    pub ratio: f64,
-    /// |W| at the start of sim2 (= end of sim1).
-    pub w_start_sim2: f64,
-}
-
-/// The paper's PD-to-AAN effort ratio (Fig. 15: "230% higher").
-pub const PAPER_RATIO: f64 = 3.3;
-
-/// `cdpr-aan reproduce`.
+/// `cdpr-aan reproduce`: the paper module runs sim1 -> sim2, sim3 and the ability sweep and
+/// judges the claims; this writes each run's folder, the figures and the report.
 pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     let target = &args.out;
-    let scenarios: Vec<Scenario> = ["sim1", "sim2", "sim3"]
-        .iter()
-        .map(|n| Scenario::resolve(n))
-        .collect::<Result<_, _>>()?;
     let started = Started::now();
     let folder = OutputFolder::begin(target)?;
     let out = &folder.path().to_path_buf();
-    let steps = |s: &Scenario| (s.cycles as f64 * 3.0 / s.simulation.dt) as u64;
-    for name in ["sim1", "sim2", "sim3"] {
+    for name in paper::SCENARIOS {
         ensure_dir(&out.join(name))?;
     }
-    let (s1, rec1) = simulate_into(
-        &scenarios[0],
-        &out.join("sim1"),
-        &resolved_weights(&scenarios[0], &RunOptions::default())?,
-        &RecordOptions::FULL,
-        &started,
-        progress(steps(&scenarios[0]), "sim1"),
-        None,
-    )?;
-    let w: Vec<Wrench> = s1.final_weights.clone();
-    let from_sim1 = RunOptions {
-        cycles: None,
-        initial_weights: Some(w),
+    let run_one = |s: &Scenario, options: &RunOptions| -> Result<(RunSummary, Recorder)> {
+        // sim1 shows its progress; sim2 and sim3 then take well under a second together
+        let bar = if s.name == "sim1" {
+            progress((s.cycles as f64 * 3.0 / s.simulation.dt) as u64, "sim1")
+        } else {
+            ProgressBar::hidden()
+        };
+        let options = resolved_weights(s, options)?;
+        simulate_into(
+            s,
+            &out.join(&s.name),
+            &options,
+            &RecordOptions::FULL,
+            &started,
+            bar,
+            None,
+        )
     };
-    let (r2, r3) = rayon::join(
-        || {
-            simulate_into(
-                &scenarios[1],
-                &out.join("sim2"),
-                &from_sim1,
-                &RecordOptions::FULL,
-                &started,
-                ProgressBar::hidden(),
-                None,
-            )
-        },
-        || {
-            simulate_into(
-                &scenarios[2],
-                &out.join("sim3"),
-                &from_sim1,
-                &RecordOptions::FULL,
-                &started,
-                ProgressBar::hidden(),
-                None,
-            )
-        },
-    );
-    let ((s2, rec2), (s3, rec3)) = (r2?, r3?);
+    let (rep, [rec1, rec2, rec3]) = paper::Reproduction::run_with(&run_one)?;
+    drop(rec1);
     figures::dead_zone_figure(out)?;
     figures::effort_comparison(out, &rec2, &rec3)?;
     figures::path_comparison(out, &rec2, &rec3)?;
-    drop(rec1);
-    let e2 = s2
-        .last_cycle()
-        .map(|c| c.effort_integral)
-        .unwrap_or(f64::NAN);
-    let e3 = s3
-        .last_cycle()
-        .map(|c| c.effort_integral)
-        .unwrap_or(f64::NAN);
-    let ratio = e3 / e2;
-    let w_start_sim2 = s1
-        .last_cycle()
-        .map(|c| c.final_w_hat_norm)
-        .unwrap_or(f64::NAN);
+    let [s1, s2, s3] = &rep.sims;
     let top = serde_json::json!({
         "sim1": s1, "sim2": s2, "sim3": s3,
-        "pd_to_aan_effort_ratio": ratio,
-        "paper_pd_to_aan_effort_ratio": PAPER_RATIO,
+        "pd_to_aan_effort_ratio": rep.effort_ratio(),
+        "paper_pd_to_aan_effort_ratio": paper::PAPER_EFFORT_RATIO,
+        "claims": rep.claims(),
     });
     write_atomic(
         &out.join("summary.json"),
         serde_json::to_string_pretty(&top)?.as_bytes(),
     )?;
-    let rep = Reproduction {
-        sims: [s1, s2, s3],
-        ratio,
-        w_start_sim2,
-    };
-    let extra = report::ability_curve(out)?;
+    let ability = rep.ability_sweep()?;
+    report::ability_figures(out, &ability)?;
     write_atomic(
         &out.join("report.md"),
-        report::render(&rep, &extra).as_bytes(),
+        report::render(&rep, &ability).as_bytes(),
     )?;
     manifest::write_study(
         out,
         &started,
-        serde_json::Map::from_iter([(
-            "runs".to_string(),
-            serde_json::json!(["sim1", "sim2", "sim3"]),
-        )]),
+        serde_json::Map::from_iter([("runs".to_string(), serde_json::json!(paper::SCENARIOS))]),
     )?;
     folder.publish_unless_interrupted()?;
     println!("{}", report::claims_table(&rep));

@@ -4,11 +4,10 @@
 use cdpr_core::math::{Pose, Tensions, Wrench};
 use cdpr_core::robot::CableRobot;
 use cdpr_core::tension::least_norm_tensions;
-use cdpr_sim::run::RunOptions;
-use cdpr_sim::sweep::{ParamRange, sweep};
+use cdpr_sim::Scenario;
+use cdpr_sim::sweep::ParamRange;
 use cdpr_sim::trajectory::{Gait, Trajectory};
 use cdpr_sim::workspace::{MapSpec, map, path_margins};
-use cdpr_sim::{Scenario, run};
 
 /// Brute force: a pose is wrench-closure iff some tensions tau >= 1 N balance each other
 /// (J^T tau = 0), found by the general QP, a different route from the null-vector sign test.
@@ -70,24 +69,12 @@ fn gait_is_inside_with_margin() {
 }
 
 /// "Does the robot assist only as needed?": effort against subject ability, both laws,
-/// 11 steps, from sim1's weights. AAN effort falls as ability rises and is below the PD-type
-/// effort for an able subject. Runs in well under 10 s.
+/// 11 steps, from sim1's weights (the paper module's sweep, as `reproduce` runs it). AAN
+/// effort falls as ability rises and is below the PD-type effort for an able subject.
 #[test]
 fn ability_sweep_shows_assist_as_needed() {
-    let started = std::time::Instant::now();
-    let s1 = run(
-        &Scenario::builtin("sim1").unwrap(),
-        &RunOptions::default(),
-        &mut (),
-    )
-    .unwrap();
-    let base = Scenario::builtin("sim2").unwrap();
-    let params = [ParamRange::parse("subject.ability=0:1:11").unwrap()];
-    let options = RunOptions {
-        cycles: Some(3),
-        initial_weights: Some(s1.final_weights),
-    };
-    let points = sweep(&base, &params, true, &options, &|| {}).unwrap();
+    let paper = cdpr_sim::paper::Reproduction::run().unwrap();
+    let points = paper.ability_sweep().unwrap();
     assert_eq!(points.len(), 22);
     let effort = |law: &str| -> Vec<(f64, f64)> {
         points
@@ -121,15 +108,15 @@ fn ability_sweep_shows_assist_as_needed() {
             at(&pd, able)
         );
     }
-    // a point that fails is recorded with its reason, and the sweep went on
-    assert!(
-        points.iter().filter(|p| p.result.is_err()).all(|p| !p
-            .result
-            .as_ref()
-            .unwrap_err()
-            .is_empty())
+    // the one point that fails, PD with a passive limb, is held by the supervisor (the
+    // tracking-error check) and recorded with that reason; the sweep went on
+    let failed: Vec<_> = points.iter().filter(|p| p.result.is_err()).collect();
+    assert_eq!(failed.len(), 1, "{failed:?}");
+    assert_eq!((failed[0].law.as_str(), failed[0].values[0].1), ("pd", 0.0));
+    assert_eq!(
+        failed[0].result.as_ref().unwrap_err(),
+        "supervisor holding (tracking_error)"
     );
-    assert!(started.elapsed().as_secs_f64() < 60.0);
 }
 
 #[test]

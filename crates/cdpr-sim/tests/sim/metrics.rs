@@ -39,7 +39,7 @@ fn per_axis_errors_compose_the_norm() {
 /// and both parts are under 1 N s. Support never exceeds m g T, by construction.
 #[test]
 fn effort_splits_into_weight_support_and_assistance() {
-    let [s1, s2, _] = cdpr_sim::run::run_paper().unwrap();
+    let [s1, s2, _] = cdpr_sim::paper::Reproduction::run().unwrap().sims;
     let mg_t = 6.0 * 9.81 * 3.0;
     let l1 = s1.last_cycle().unwrap();
     assert!(

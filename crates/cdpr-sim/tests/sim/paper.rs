@@ -7,7 +7,7 @@ use std::sync::OnceLock;
 /// sim1, sim2 and sim3 (from sim1's final weights), run once for all tests here.
 fn runs() -> &'static [RunSummary; 3] {
     static RUNS: OnceLock<[RunSummary; 3]> = OnceLock::new();
-    RUNS.get_or_init(|| cdpr_sim::run::run_paper().unwrap())
+    RUNS.get_or_init(|| cdpr_sim::paper::Reproduction::run().unwrap().sims)
 }
 
 /// Fig. 5-6: after learning, the error stays inside the dead zone (about 0.05 m).
@@ -40,14 +40,53 @@ fn sim1_tensions_never_below_minimum() {
     }
 }
 
-/// Spec 7: the network learns gravity slowly, the first cycles sag by about 0.2 m.
+/// docs/scenarios.md section 7 (an expectation of the specification, not of the paper):
+/// the network learns gravity slowly, the first cycles sag by about 0.2 m.
 #[test]
 fn sim1_first_cycle_sags_about_two_decimetres() {
     let first = &runs()[0].cycles[0];
+    let (lo, hi) = cdpr_sim::paper::FIRST_CYCLE_SAG_M;
     assert!(
-        (0.15..0.25).contains(&first.max_position_error_m),
+        (lo..=hi).contains(&first.max_position_error_m),
         "{}",
         first.max_position_error_m
+    );
+}
+
+/// Every claim the report judges holds, by the same thresholds `reproduce` uses, except the
+/// size of the effort ratio: only its direction is the paper's (choices.md row 21).
+#[test]
+fn every_claim_of_the_report_holds() {
+    use cdpr_sim::paper::{Reproduction, Source, Verdict};
+    let r = Reproduction {
+        sims: runs().clone(),
+    };
+    let claims = r.claims();
+    assert_eq!(claims.len(), 6);
+    for c in &claims {
+        let want = if c.source == Source::Paper("Fig. 15") {
+            Verdict::DirectionHolds
+        } else {
+            Verdict::Holds
+        };
+        assert_eq!(c.verdict, want, "{c:?}");
+    }
+    let ratio = claims
+        .iter()
+        .find(|c| c.source == Source::Paper("Fig. 15"))
+        .unwrap();
+    assert!(
+        ratio.compared.starts_with("direction holds (ratio 9.4"),
+        "{}",
+        ratio.compared
+    );
+    assert!(ratio.compared.contains("vs 3.3"), "{}", ratio.compared);
+    assert_eq!(
+        claims
+            .iter()
+            .filter(|c| c.source == Source::Specification)
+            .count(),
+        1
     );
 }
 
@@ -55,10 +94,11 @@ fn sim1_first_cycle_sags_about_two_decimetres() {
 /// their start (sim1's final |W|) within 2 cycles.
 #[test]
 fn sim2_weights_fade_within_two_cycles() {
+    use cdpr_sim::paper::{FADE_CYCLES, FADE_FRACTION};
     let [s1, s2, _] = runs();
     let start = s1.last_cycle().unwrap().final_w_hat_norm;
-    let after2 = s2.cycles[1].final_w_hat_norm;
-    assert!(after2 < 0.05 * start, "{after2} vs start {start}");
+    let after = s2.cycles[FADE_CYCLES - 1].final_w_hat_norm;
+    assert!(after < FADE_FRACTION * start, "{after} vs start {start}");
 }
 
 /// Figs. 15-16: the PD-type law spends more effort for a smaller position error.
