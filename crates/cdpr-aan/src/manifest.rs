@@ -7,7 +7,7 @@ use crate::record::{RecordOptions, TIMESERIES_FORMAT, timeseries};
 use anyhow::{Context, Result};
 use cdpr_core::math::Wrench;
 use cdpr_sim::Scenario;
-use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::run::robot_file;
 use cdpr_sim::scenario::{SubjectKind, TrajectoryKind};
 use serde_json::{Value, json};

@@ -6,7 +6,7 @@
 //! `/run/<name>.json` (one run, decimated) and, live, `/events`.
 
 use anyhow::{Context, Result, bail};
-use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::run::{Observer, RunInfo, SampleView};
 use cdpr_sim::{SimError, timeseries};
 use clap::Args;
@@ -273,8 +273,8 @@ fn read_session(dir: &Path) -> Result<Option<Value>> {
 fn robot_json(file: &RobotFile) -> Value {
     json!({
         "name": file.name,
-        "anchors": file.cables.iter().map(|c| c.anchor).collect::<Vec<_>>(),
-        "attachments": file.cables.iter().map(|c| c.attachment).collect::<Vec<_>>(),
+        "anchors": file.cables.iter().map(|c| [c.anchor.x, c.anchor.y]).collect::<Vec<_>>(),
+        "attachments": file.cables.iter().map(|c| [c.attachment.x, c.attachment.y]).collect::<Vec<_>>(),
         "tension_min": file.tension_min,
         "tension_max": file.tension_max,
     })

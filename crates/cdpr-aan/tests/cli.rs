@@ -140,7 +140,10 @@ fn robot_prints_a_file_that_reads_back() {
     let out = cdpr(&["robot"]);
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    let file = cdpr_sim::robot_file::RobotFile::from_toml(&text, "printed").unwrap();
+    let file = <cdpr_sim::robot_file::RobotFile as cdpr_sim::robot_file::RobotFileExt>::from_toml(
+        &text, "printed",
+    )
+    .unwrap();
     assert_eq!(file.cables.len(), 4);
 }
 

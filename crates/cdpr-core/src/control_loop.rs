@@ -42,6 +42,7 @@
 //! control.start(0.0);
 //! ```
 
+use crate::ConfigError;
 use crate::ModelError;
 use crate::closure::CableSet;
 use crate::controller::{
@@ -49,9 +50,7 @@ use crate::controller::{
 };
 use crate::math::{Real, Tensions, Wrench};
 use crate::robot::{CableRobot, Kinematics};
-use crate::supervisor::{
-    Checked, FaultReason, Supervisor, SupervisorConfig, SupervisorConfigError, SupervisorState,
-};
+use crate::supervisor::{Checked, FaultReason, Supervisor, SupervisorConfig, SupervisorState};
 use crate::tension::{TensionError, TensionMethod, TensionSolution, distribute_excluding};
 use thiserror::Error;
 
@@ -200,7 +199,7 @@ pub enum LoopError {
     Model(#[from] ModelError),
     /// A supervisor limit is bad.
     #[error(transparent)]
-    Supervisor(#[from] SupervisorConfigError),
+    Supervisor(#[from] ConfigError),
     /// The method does not fit the robot.
     #[error(transparent)]
     Method(TensionError),

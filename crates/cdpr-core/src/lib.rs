@@ -28,6 +28,21 @@
 //! ```
 
 pub mod closure;
+
+/// A configuration field with a bad value: the one error every core configuration's
+/// `validate` returns. Displayed as ``section.field = value is invalid: expected ...``.
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
+#[error("`{section}.{field}` = {} is invalid: expected {expected}", crate::math::Short(*.value))]
+pub struct ConfigError {
+    /// The configuration (`controller`, `supervisor`, `robot`), as in the files' sections.
+    pub section: &'static str,
+    /// The field's name, as in the files.
+    pub field: &'static str,
+    /// The offending value.
+    pub value: math::Real,
+    /// What the field must be.
+    pub expected: &'static str,
+}
 pub mod control_loop;
 pub mod controller;
 pub mod estimate;
@@ -44,6 +59,14 @@ pub enum ModelError {
     /// The robot needs at least 4 cables to control x, y and phi with positive tensions.
     #[error("a planar robot needs at least 4 cables, this one has {0}")]
     TooFewCables(usize),
+    /// A description with another number of cables than the robot built from it.
+    #[error("the robot describes {described} cables but was built for {built}")]
+    CableCount {
+        /// Cables in the description.
+        described: usize,
+        /// Cables of the robot type.
+        built: usize,
+    },
     /// A parameter outside its range.
     #[error("robot parameter `{name}` = {} is invalid: expected {expected}", math::Short(*.value))]
     Parameter {

@@ -122,3 +122,59 @@ impl core::fmt::Display for Short {
         write!(f, "{x:.4e}")
     }
 }
+
+/// Vectors and arrays in files as arrays of exactly their length (`kp = [50, 50, 0.2]`):
+/// a longer or shorter array is an error naming both lengths, where serde's own `[T; K]`
+/// drops extra values. Use with `#[serde(with = "cdpr_core::math::exact")]`.
+#[cfg(feature = "serde")]
+pub mod exact {
+    use super::Real;
+    use nalgebra::SVector;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// A vector (or array) of `K` reals in a file.
+    pub trait Exact<const K: usize>: Sized {
+        /// The components.
+        fn to_array(&self) -> [Real; K];
+        /// From the components.
+        fn from_array(a: [Real; K]) -> Self;
+    }
+
+    impl<const K: usize> Exact<K> for SVector<Real, K> {
+        fn to_array(&self) -> [Real; K] {
+            core::array::from_fn(|i| self[i])
+        }
+        fn from_array(a: [Real; K]) -> Self {
+            SVector::from(a)
+        }
+    }
+
+    impl<const K: usize> Exact<K> for [Real; K] {
+        fn to_array(&self) -> [Real; K] {
+            *self
+        }
+        fn from_array(a: [Real; K]) -> Self {
+            a
+        }
+    }
+
+    /// Writes the components as an array.
+    pub fn serialize<S: Serializer, T: Exact<K>, const K: usize>(
+        v: &T,
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        v.to_array().serialize(s)
+    }
+
+    /// Reads an array of exactly `K` numbers.
+    pub fn deserialize<'de, D: Deserializer<'de>, T: Exact<K>, const K: usize>(
+        d: D,
+    ) -> Result<T, D::Error> {
+        let values = Vec::<Real>::deserialize(d)?;
+        <[Real; K]>::try_from(values.as_slice())
+            .map(T::from_array)
+            .map_err(|_| {
+                serde::de::Error::custom(format!("expected {K} numbers, found {}", values.len()))
+            })
+    }
+}

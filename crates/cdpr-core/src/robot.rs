@@ -12,13 +12,95 @@ pub const MIN_LENGTH: Real = 1e-9;
 /// grids of such a frame would overflow.
 pub const MAX_COORDINATE: Real = 1000.0;
 
-/// One cable: where it leaves the frame and where it is tied to the body.
+/// One cable: where it leaves the frame and where it is tied to the body. With the
+/// `serde` feature, a `[[cables]]` table of a robot file.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Cable {
     /// Anchor `A_i` on the fixed frame, base coordinates (m).
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub anchor: Vector2,
     /// Attachment `b_i` on the body, body coordinates (m).
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub attachment: Vector2,
+}
+
+/// A robot with any number of cables, as a robot file describes it (with the `serde`
+/// feature, key for key): the runtime-sized form of [`CableRobot`], which
+/// [`RobotDescription::build`] checks and fixes to `N` cables. Every key has a default: the
+/// paper's robot (docs/scenarios.md section 1).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
+pub struct RobotDescription {
+    /// A name for reports.
+    pub name: String,
+    /// Body mass `m` (kg). Default 6.
+    pub mass: Real,
+    /// Body moment of inertia `I` (kg m^2). Default 0.05.
+    pub inertia: Real,
+    /// Gravity `g` along -y (m/s^2). Default 9.81.
+    pub gravity: Real,
+    /// Diagonal of viscous friction `F_d` (N s/m, N s/m, N m s/rad). Default [0.5, 0.5, 0.5].
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
+    pub viscous_friction: Wrench,
+    /// Coulomb friction magnitudes `F_s` (N, N, N m). Default [0, 0, 0].
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
+    pub coulomb_friction: Wrench,
+    /// Lowest tension `tau_min` (N). Default 5.
+    pub tension_min: Real,
+    /// Highest tension `tau_max` (N). Default 400.
+    pub tension_max: Real,
+    /// The cables, in tension-vector order.
+    pub cables: Vec<Cable>,
+}
+
+impl Default for RobotDescription {
+    fn default() -> Self {
+        Self::from_robot("paper", &CableRobot::paper())
+    }
+}
+
+impl RobotDescription {
+    /// The description of `robot`.
+    pub fn from_robot<const N: usize>(name: &str, robot: &CableRobot<N>) -> Self {
+        Self {
+            name: name.to_string(),
+            mass: robot.mass,
+            inertia: robot.inertia,
+            gravity: robot.gravity,
+            viscous_friction: robot.viscous_friction,
+            coulomb_friction: robot.coulomb_friction,
+            tension_min: robot.tension_min,
+            tension_max: robot.tension_max,
+            cables: robot.cables.to_vec(),
+        }
+    }
+
+    /// The robot with `N` cables, validated; `N` must equal `cables.len()`.
+    pub fn build<const N: usize>(&self) -> Result<CableRobot<N>, ModelError> {
+        let cables: [Cable; N] =
+            self.cables
+                .as_slice()
+                .try_into()
+                .map_err(|_| ModelError::CableCount {
+                    described: self.cables.len(),
+                    built: N,
+                })?;
+        let robot = CableRobot::<N> {
+            cables,
+            mass: self.mass,
+            inertia: self.inertia,
+            gravity: self.gravity,
+            viscous_friction: self.viscous_friction,
+            coulomb_friction: self.coulomb_friction,
+            tension_min: self.tension_min,
+            tension_max: self.tension_max,
+        };
+        robot.validate()?;
+        Ok(robot)
+    }
 }
 
 /// A planar CDPR with `N >= 4` cables moving one rigid body (the shank cuff) in x, y and phi.

@@ -41,15 +41,17 @@
 //! `Degraded` and `Holding` are latched until [`Supervisor::resume`] or [`Supervisor::reset`].
 //! Every transition is recorded with its time and reason. Allocation-free.
 
+use crate::ConfigError;
 use crate::closure::{CableSet, TensionFactor};
 use crate::controller::Measurement;
 use crate::math::{Pose, Real, Tensions, Twist, Vector3, Wrench};
 use crate::robot::{CableRobot, Kinematics};
 use crate::tension::{TensionMethod, distribute_excluding};
-use thiserror::Error;
 
 /// Limits of the supervisor (SI units).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct SupervisorConfig {
     /// Largest translational speed of the body (m/s). Default 1.5.
     pub max_speed: Real,
@@ -79,14 +81,17 @@ pub struct SupervisorConfig {
     pub hold_ramp_time: Real,
     /// Hold stiffness `K_hold` (N/m, N/m, N m/rad). Default (1000, 1000, 10): a 30 % mass
     /// error of the paper's 6 kg body sags 18 mm before the integral removes it.
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub hold_stiffness: Vector3,
     /// Hold damping `D_hold` (N s/m, N s/m, N m s/rad). Default (150, 150, 1.5): damping
     /// ratio about 1 for the paper's body (6 kg, 0.05 kg m^2).
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub hold_damping: Vector3,
     /// Hold integral gain `I_hold` (N/(m s), N/(m s), N m/(rad s)): removes the sag a
     /// wrong mass model leaves under a PD hold. Default (5000, 5000, 30), a fifth of the
     /// stability limit `K D / m` of the paper robot (25000 and 300). Its wrench is clamped
     /// to half the body's weight (and 1 N m).
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub hold_integral: Vector3,
 }
 
@@ -111,21 +116,9 @@ impl Default for SupervisorConfig {
     }
 }
 
-/// A supervisor limit with a bad value.
-#[derive(Clone, Debug, Error, PartialEq)]
-#[error("supervisor field `{field}` = {} is invalid: expected {expected}", crate::math::Short(*.value))]
-pub struct SupervisorConfigError {
-    /// Field name.
-    pub field: &'static str,
-    /// Offending value.
-    pub value: Real,
-    /// What the field must be.
-    pub expected: &'static str,
-}
-
 impl SupervisorConfig {
     /// Checks every limit; the error names the first bad field.
-    pub fn validate(&self) -> Result<(), SupervisorConfigError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let fields = [
             ("max_speed", self.max_speed),
             ("max_angular_speed", self.max_angular_speed),
@@ -141,7 +134,8 @@ impl SupervisorConfig {
         ];
         for (field, value) in fields {
             if !(value.is_finite() && value > 0.0) {
-                return Err(SupervisorConfigError {
+                return Err(ConfigError {
+                    section: "supervisor",
                     field,
                     value,
                     expected: "a finite number > 0",
@@ -155,7 +149,8 @@ impl SupervisorConfig {
                 ("hold_integral", self.hold_integral[k]),
             ] {
                 if !(v.is_finite() && v >= 0.0) {
-                    return Err(SupervisorConfigError {
+                    return Err(ConfigError {
+                        section: "supervisor",
                         field,
                         value: v,
                         expected: "a finite number >= 0",
@@ -344,10 +339,7 @@ pub struct Supervisor<const N: usize> {
 
 impl<const N: usize> Supervisor<N> {
     /// A supervisor for the robot the controller believes in (`model`).
-    pub fn new(
-        config: SupervisorConfig,
-        model: CableRobot<N>,
-    ) -> Result<Self, SupervisorConfigError> {
+    pub fn new(config: SupervisorConfig, model: CableRobot<N>) -> Result<Self, ConfigError> {
         config.validate()?;
         let floor = model.tension_min;
         Ok(Self {

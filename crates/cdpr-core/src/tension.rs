@@ -19,8 +19,11 @@ use crate::math::{Matrix3, Real, StructureMatrix, Tensions, Wrench};
 use crate::robot::Kinematics;
 use thiserror::Error;
 
-/// How tensions are chosen among all that realise a wrench.
+/// How tensions are chosen among all that realise a wrench (`"paper"` or `"bounded"` in
+/// files and on the command line).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum TensionMethod {
     /// Eq. (9) with the minimum-tension alpha rule of docs/scenarios.md section 3, then clamping to the
     /// limits (a clamp at `tau_max` is reported as saturation). 4 cables only.
@@ -47,6 +50,13 @@ impl TensionMethod {
             Self::Paper => "paper",
             Self::Bounded => "bounded",
         }
+    }
+
+    /// The method named `name` (as [`TensionMethod::name`] writes it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Paper, Self::Bounded]
+            .into_iter()
+            .find(|m| m.name() == name)
     }
 }
 

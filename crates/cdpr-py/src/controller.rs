@@ -5,7 +5,6 @@ use cdpr_core::controller::{
     self as core, ControlOutput, ControllerState, DesiredState, Measurement,
 };
 use cdpr_core::math::{Pose, Twist, Wrench};
-use cdpr_sim::scenario::ControllerSection;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
@@ -64,13 +63,18 @@ pub struct Controller {
 
 #[pymethods]
 impl Controller {
-    /// A controller from the keys of a scenario's `[controller]` section (the paper's
-    /// Table 1 for any key left out), e.g. `Controller({"law": "pd", "kp": [50, 50, 0.2]})`.
+    /// A controller from the keys of a scenario's `[controller]` section but
+    /// `initial_weights` (a scenario file's default for any key left out: the paper's Table 1
+    /// and the 5 ms e_ddot filter), e.g. `Controller({"law": "pd", "kp": [50, 50, 0.2]})`.
     #[new]
     #[pyo3(signature = (config = None))]
     fn new(config: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let section: ControllerSection = match config {
-            None => ControllerSection::default(),
+        // the keys of a scenario file's [controller], with its defaults (the paper's Table 1
+        // and the 5 ms e_ddot filter); initial weights are set with `restore`
+        let config: core::ControllerConfig = match config {
+            None => toml::Value::Table(toml::Table::new())
+                .try_into()
+                .map_err(|e: toml::de::Error| error(Kind::Config, e.message().trim()))?,
             Some(d) => toml::Value::Table(table(d)?)
                 .try_into()
                 .map_err(|e: toml::de::Error| {
@@ -80,8 +84,8 @@ impl Controller {
                     )
                 })?,
         };
-        let inner = core::Controller::new(section.config())
-            .map_err(|e| error(Kind::Config, e.to_string()))?;
+        let inner =
+            core::Controller::new(config).map_err(|e| error(Kind::Config, e.to_string()))?;
         Ok(Self {
             inner,
             last: ControlOutput::default(),

@@ -4,7 +4,7 @@ use crate::{Kind, error, sim_error};
 use cdpr_core::closure::{CableSet, TensionFactor};
 use cdpr_core::math::{Pose, Real, Wrench};
 use cdpr_core::tension::{TensionMethod, distribute};
-use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::with_cables;
 use numpy::ndarray::{Array1, Array2, Array3};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
@@ -38,18 +38,17 @@ pub(crate) fn rows3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[
 }
 
 pub(crate) fn method(name: &str, cables: usize) -> PyResult<TensionMethod> {
-    match name {
-        "bounded" => Ok(TensionMethod::Bounded),
-        "paper" if cables == 4 => Ok(TensionMethod::Paper),
-        "paper" => Err(error(
+    match TensionMethod::from_name(name) {
+        Some(TensionMethod::Paper) if cables != 4 => Err(error(
             Kind::Config,
             format!(
                 "method \"paper\" needs exactly 4 cables, the robot has {cables}: use \"bounded\""
             ),
         )),
-        other => Err(error(
+        Some(m) => Ok(m),
+        None => Err(error(
             Kind::Config,
-            format!("method {other:?} is invalid: expected \"bounded\" or \"paper\""),
+            format!("method {name:?} is invalid: expected \"bounded\" or \"paper\""),
         )),
     }
 }
@@ -74,7 +73,7 @@ impl Robot {
             RobotFile::load(std::path::Path::new(path_or_text))
         }
         .map_err(sim_error)?;
-        with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ())).map_err(sim_error)?;
+        with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ()).map_err(cdpr_sim::SimError::from)).map_err(sim_error)?;
         Ok(Self { file })
     }
 

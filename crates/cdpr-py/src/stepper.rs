@@ -91,6 +91,7 @@ impl Stepper {
         let dt = s.simulation.dt;
         let sim: Box<dyn Steps> = with_cables!(file.cables.len(), N => {
             file.build::<N>()
+                .map_err(cdpr_sim::SimError::from)
                 .and_then(|robot| build::<N>(&s, &robot, Some(&w)))
                 .map(|sim| Box::new((sim, dt)) as Box<dyn Steps>)
         })

@@ -48,12 +48,12 @@ pub struct FaultSection {
     /// True body inertia over the model's. Default 1.
     pub inertia_scale: Real,
     /// Coulomb friction `F_s` added to the true plant (N, N, N m). Default [0, 0, 0].
-    #[serde(deserialize_with = "crate::input::exact")]
+    #[serde(with = "cdpr_core::math::exact")]
     pub coulomb_friction: [Real; 3],
     /// `"none"` (default), `"sine"` or `"pulse"`.
     pub disturbance: DisturbanceKind,
     /// Disturbance amplitude (N, N, N m). Default [0, 0, 0].
-    #[serde(deserialize_with = "crate::input::exact")]
+    #[serde(with = "cdpr_core::math::exact")]
     pub disturbance_amplitude: [Real; 3],
     /// Sine frequency (Hz). Default 1.
     pub disturbance_frequency: Real,

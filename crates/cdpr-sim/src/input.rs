@@ -2,8 +2,9 @@
 //! arrays of an exact length, and names that are safe as a file-name component.
 
 use crate::SimError;
-use cdpr_core::math::Real;
-use serde::{Deserialize, Deserializer};
+use serde::Deserialize;
+use serde::de::value::MapAccessDeserializer;
+use serde::de::{DeserializeSeed, IntoDeserializer, MapAccess};
 
 /// Parses TOML `text` from `source` into `T`. A syntax or type error names the line and
 /// column and what was expected, quoting at most the offending token, never the line itself
@@ -43,13 +44,176 @@ pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> R
     })
 }
 
-/// Deserializes an array of exactly `K` numbers: a longer or shorter one is an error, where
-/// serde's own `[T; K]` silently drops extra values.
-pub fn exact<'de, D: Deserializer<'de>, const K: usize>(d: D) -> Result<[Real; K], D::Error> {
-    let values = Vec::<Real>::deserialize(d)?;
-    <[Real; K]>::try_from(values.as_slice()).map_err(|_| {
-        serde::de::Error::custom(format!("expected {K} numbers, found {}", values.len()))
-    })
+/// The keys a section kept for itself, with their values, in file order.
+pub type OwnKeys = Vec<(String, toml::Value)>;
+
+/// Deserializes a file section that is a core configuration plus keys of its own
+/// (`[controller]` is [`ControllerConfig`](cdpr_core::controller::ControllerConfig) plus
+/// `initial_weights`): the keys in `own` are taken aside as TOML values, every other key
+/// goes to `C`'s own deserializer (its names, defaults, `deny_unknown_fields`), straight
+/// from the document, so its errors keep their line and column.
+pub fn split_section<'de, A, C>(
+    map: A,
+    own: &'static [(&'static str, Own)],
+) -> Result<(C, OwnKeys), A::Error>
+where
+    A: MapAccess<'de>,
+    C: Deserialize<'de>,
+{
+    let mut taken = Vec::new();
+    let config = C::deserialize(MapAccessDeserializer::new(Split {
+        inner: map,
+        own,
+        taken: &mut taken,
+    }))?;
+    Ok((config, taken))
+}
+
+/// A file section made of a core configuration plus keys of its own; see
+/// [`deserialize_section`].
+pub trait Section: Sized {
+    /// The core configuration (its own serde derive reads every other key).
+    type Config;
+    /// What the section is called in messages ("a [controller] table").
+    const EXPECTING: &'static str;
+    /// The section's own keys and their types.
+    const OWN: &'static [(&'static str, Own)];
+    /// The section from the configuration and its own keys, as read.
+    fn assemble<E: serde::de::Error>(config: Self::Config, own: OwnKeys) -> Result<Self, E>;
+}
+
+/// `Deserialize` of a [`Section`]: its own keys are read aside, the rest is the core
+/// configuration's, straight from the document (errors keep their line).
+pub fn deserialize_section<'de, D, S>(d: D) -> Result<S, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    S: Section,
+    S::Config: Deserialize<'de>,
+{
+    struct Visitor<S>(std::marker::PhantomData<S>);
+    impl<'de, S: Section> serde::de::Visitor<'de> for Visitor<S>
+    where
+        S::Config: Deserialize<'de>,
+    {
+        type Value = S;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str(S::EXPECTING)
+        }
+        fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<S, A::Error> {
+            let (config, own) = split_section(map, S::OWN)?;
+            S::assemble(config, own)
+        }
+    }
+    d.deserialize_map(Visitor(std::marker::PhantomData))
+}
+
+/// `Deref` to the configuration (a section reads as the configuration it carries, field
+/// `config`) and `Deserialize` by [`deserialize_section`] for a [`Section`].
+#[macro_export]
+macro_rules! config_section {
+    ($section:ty => $config:ty) => {
+        impl std::ops::Deref for $section {
+            type Target = $config;
+            fn deref(&self) -> &$config {
+                &self.config
+            }
+        }
+
+        impl std::ops::DerefMut for $section {
+            fn deref_mut(&mut self) -> &mut $config {
+                &mut self.config
+            }
+        }
+
+        impl<'de> serde::Deserialize<'de> for $section {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                $crate::input::deserialize_section(d)
+            }
+        }
+    };
+}
+
+/// The type of a key a section keeps for itself: read as that type straight from the
+/// document, so a wrong value is named with its line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Own {
+    /// `true` or `false`.
+    Bool,
+    /// A string.
+    String,
+}
+
+/// A key taken aside by [`split_section`], as a `T`; the error names the key.
+pub fn own_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(
+    key: &str,
+    value: toml::Value,
+) -> Result<T, E> {
+    T::deserialize(value).map_err(|e| E::custom(format!("key `{key}`: {}", e.message().trim())))
+}
+
+struct Split<'a, A> {
+    inner: A,
+    own: &'static [(&'static str, Own)],
+    taken: &'a mut OwnKeys,
+}
+
+/// Reads a key: one of `own` is taken aside (`Ok(None)`), any other goes to the section's
+/// seed, inside the document's own key deserialization so its errors carry the key's line.
+struct Peek<'a, K> {
+    seed: &'a mut Option<K>,
+    own: &'static [(&'static str, Own)],
+    taken: &'a mut Option<(String, Own)>,
+}
+
+impl<'de, K: DeserializeSeed<'de>> DeserializeSeed<'de> for Peek<'_, K> {
+    type Value = Option<K::Value>;
+
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
+        let key = String::deserialize(d)?;
+        if let Some(&(_, kind)) = self.own.iter().find(|(k, _)| *k == key) {
+            *self.taken = Some((key, kind));
+            return Ok(None);
+        }
+        match self.seed.take() {
+            Some(seed) => seed.deserialize(key.into_deserializer()).map(Some),
+            None => Err(serde::de::Error::custom("a key was read twice")),
+        }
+    }
+}
+
+impl<'de, A: MapAccess<'de>> MapAccess<'de> for Split<'_, A> {
+    type Error = A::Error;
+
+    fn next_key_seed<K: DeserializeSeed<'de>>(
+        &mut self,
+        seed: K,
+    ) -> Result<Option<K::Value>, A::Error> {
+        let mut seed = Some(seed);
+        loop {
+            let mut taken = None;
+            let peek = Peek {
+                seed: &mut seed,
+                own: self.own,
+                taken: &mut taken,
+            };
+            match self.inner.next_key_seed(peek)? {
+                None => return Ok(None),
+                Some(Some(key)) => return Ok(Some(key)),
+                Some(None) => {
+                    let (key, kind) = taken.unwrap_or((String::new(), Own::String));
+                    let value = match kind {
+                        Own::Bool => toml::Value::Boolean(self.inner.next_value()?),
+                        Own::String => toml::Value::String(self.inner.next_value()?),
+                    };
+                    self.taken.push((key, value));
+                }
+            }
+        }
+    }
+
+    fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value, A::Error> {
+        self.inner.next_value_seed(seed)
+    }
 }
 
 /// Checks that `name` (the value of key `field`) can be a file-name component on every

@@ -84,6 +84,17 @@ pub fn read_input(path: &std::path::Path, what: &str) -> Result<String, SimError
         .unwrap_or(text))
 }
 
+impl From<cdpr_core::ConfigError> for SimError {
+    /// A core configuration's bad field as a scenario field: `controller.rho` `1000 is
+    /// invalid: expected ...` (the one format of a bad value).
+    fn from(e: cdpr_core::ConfigError) -> Self {
+        SimError::Config {
+            field: format!("{}.{}", e.section, e.field),
+            message: format!("{} is invalid: expected {}", Short(e.value), e.expected),
+        }
+    }
+}
+
 /// Everything that can go wrong in a simulation, with a message naming the culprit.
 #[derive(Debug, Error)]
 pub enum SimError {

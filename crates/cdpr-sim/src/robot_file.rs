@@ -1,126 +1,43 @@
 //! The robot description file (TOML): what `cdpr-aan robot` prints and `--robot FILE` reads.
 
 use crate::SimError;
-use cdpr_core::math::{Real, Vector2, Wrench};
-use cdpr_core::robot::{Cable, CableRobot};
-use serde::{Deserialize, Serialize};
+use cdpr_core::math::Real;
+pub use cdpr_core::robot::RobotDescription;
 use std::path::Path;
 
 /// Most cables a robot file may describe (the simulator is compiled for 4 to 8).
 pub const MAX_CABLES: usize = 8;
 
-/// One cable in a robot file.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields)]
-pub struct CableFile {
-    /// Anchor `A_i` on the frame, base coordinates (m).
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub anchor: [Real; 2],
-    /// Attachment `b_i` on the body, body coordinates (m).
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub attachment: [Real; 2],
-}
+/// A robot file is the core's [`RobotDescription`], key for key.
+pub type RobotFile = RobotDescription;
 
-/// A planar CDPR as a file. Every key has a default (the paper's robot, docs/scenarios.md section 1).
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct RobotFile {
-    /// A name for reports.
-    pub name: String,
-    /// Body mass `m` (kg). Default 6.
-    pub mass: Real,
-    /// Body moment of inertia `I` (kg m^2). Default 0.05.
-    pub inertia: Real,
-    /// Gravity `g` along -y (m/s^2). Default 9.81.
-    pub gravity: Real,
-    /// Diagonal of viscous friction `F_d` (N s/m, N s/m, N m s/rad). Default [0.5, 0.5, 0.5].
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub viscous_friction: [Real; 3],
-    /// Coulomb friction magnitudes `F_s` (N, N, N m). Default [0, 0, 0].
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub coulomb_friction: [Real; 3],
-    /// Lowest tension `tau_min` (N). Default 5.
-    pub tension_min: Real,
-    /// Highest tension `tau_max` (N). Default 400.
-    pub tension_max: Real,
-    /// The cables, 4 to 8 of them, in tension-vector order.
-    pub cables: Vec<CableFile>,
-}
-
-impl Default for RobotFile {
-    fn default() -> Self {
-        Self::from_robot("paper", &CableRobot::paper())
-    }
-}
-
-impl RobotFile {
-    /// The file describing `robot`.
-    pub fn from_robot<const N: usize>(name: &str, robot: &CableRobot<N>) -> Self {
-        Self {
-            name: name.to_string(),
-            mass: robot.mass,
-            inertia: robot.inertia,
-            gravity: robot.gravity,
-            viscous_friction: robot.viscous_friction.into(),
-            coulomb_friction: robot.coulomb_friction.into(),
-            tension_min: robot.tension_min,
-            tension_max: robot.tension_max,
-            cables: robot
-                .cables
-                .iter()
-                .map(|c| CableFile {
-                    anchor: c.anchor.into(),
-                    attachment: c.attachment.into(),
-                })
-                .collect(),
-        }
-    }
-
+/// Reading and writing robot files (TOML): what `cdpr-aan robot` prints and `--robot FILE`
+/// reads. Bring it into scope to call `RobotFile::load(path)`.
+pub trait RobotFileExt: Sized {
     /// Parses TOML text; `source` names it in errors (unknown keys are refused, with line).
-    pub fn from_toml(text: &str, source: &str) -> Result<Self, SimError> {
+    fn from_toml(text: &str, source: &str) -> Result<Self, SimError>;
+    /// Reads and parses a robot file.
+    fn load(path: &Path) -> Result<Self, SimError>;
+    /// The file as TOML with a comment on every key (units, defaults).
+    fn to_commented_toml(&self) -> String;
+}
+
+impl RobotFileExt for RobotDescription {
+    fn from_toml(text: &str, source: &str) -> Result<Self, SimError> {
         let file: Self = crate::input::parse_toml(text, source)?;
-        file.validate_count()?;
+        let n = file.cables.len();
+        if !(4..=MAX_CABLES).contains(&n) {
+            return Err(SimError::CableCount(n));
+        }
         Ok(file)
     }
 
-    /// Reads and parses a robot file.
-    pub fn load(path: &Path) -> Result<Self, SimError> {
+    fn load(path: &Path) -> Result<Self, SimError> {
         let text = crate::read_input(path, "robot file")?;
         Self::from_toml(&text, &path.display().to_string())
     }
 
-    fn validate_count(&self) -> Result<(), SimError> {
-        let n = self.cables.len();
-        if !(4..=MAX_CABLES).contains(&n) {
-            return Err(SimError::CableCount(n));
-        }
-        Ok(())
-    }
-
-    /// The robot with `N` cables; `N` must equal `cables.len()` (see [`crate::with_cables`]).
-    pub fn build<const N: usize>(&self) -> Result<CableRobot<N>, SimError> {
-        if self.cables.len() != N {
-            return Err(SimError::CableCount(self.cables.len()));
-        }
-        let robot = CableRobot::<N> {
-            cables: core::array::from_fn(|i| Cable {
-                anchor: Vector2::from(self.cables[i].anchor),
-                attachment: Vector2::from(self.cables[i].attachment),
-            }),
-            mass: self.mass,
-            inertia: self.inertia,
-            gravity: self.gravity,
-            viscous_friction: Wrench::from(self.viscous_friction),
-            coulomb_friction: Wrench::from(self.coulomb_friction),
-            tension_min: self.tension_min,
-            tension_max: self.tension_max,
-        };
-        robot.validate()?;
-        Ok(robot)
-    }
-
-    /// The file as TOML with a comment on every key (units, defaults).
-    pub fn to_commented_toml(&self) -> String {
+    fn to_commented_toml(&self) -> String {
         let arr = |v: &[Real]| {
             format!(
                 "[{}]",
@@ -150,11 +67,11 @@ impl RobotFile {
         ));
         s.push_str(&format!(
             "viscous_friction = {}   # diag F_d: N s/m, N s/m, N m s/rad\n",
-            arr(&self.viscous_friction)
+            arr(self.viscous_friction.as_slice())
         ));
         s.push_str(&format!(
             "coulomb_friction = {}   # F_s magnitudes: N, N, N m\n",
-            arr(&self.coulomb_friction)
+            arr(self.coulomb_friction.as_slice())
         ));
         s.push_str(&format!(
             "tension_min = {:?}       # lowest cable tension, N\n",
@@ -173,8 +90,8 @@ impl RobotFile {
             s.push_str(&format!(
                 "\n[[cables]]   # cable {}\nanchor = {}\nattachment = {}\n",
                 i + 1,
-                arr(&c.anchor),
-                arr(&c.attachment)
+                arr(c.anchor.as_slice()),
+                arr(c.attachment.as_slice())
             ));
         }
         s
@@ -186,7 +103,8 @@ impl RobotFile {
 /// ```
 /// # use cdpr_sim::{robot_file::RobotFile, with_cables, SimError};
 /// let file = RobotFile::default();
-/// let count: Result<usize, SimError> = with_cables!(file.cables.len(), N => file.build::<N>().map(|r| r.cables.len()));
+/// let count: Result<usize, SimError> =
+///     with_cables!(file.cables.len(), N => Ok(file.build::<N>()?.cables.len()));
 /// assert_eq!(count.unwrap(), 4);
 /// ```
 #[macro_export]

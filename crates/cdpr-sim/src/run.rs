@@ -5,7 +5,7 @@ use crate::emulator::Emulator;
 use crate::faults::FaultInjector;
 use crate::metrics::{Chatter, Convergence, CycleAccumulator, CycleMetrics, MetricSample};
 use crate::plant::PlantState;
-use crate::robot_file::RobotFile;
+use crate::robot_file::{RobotFile, RobotFileExt};
 use crate::scenario::Scenario;
 use crate::simulation::{Simulation, SimulationParts};
 use crate::trajectory::Trajectory;

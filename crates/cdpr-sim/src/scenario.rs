@@ -6,8 +6,8 @@ use crate::faults::FaultSection;
 use crate::subject::{RecordedWrench, Subject};
 use crate::supervision::SupervisorSection;
 use crate::trajectory::{Gait, SplineTrajectory, Trajectory};
-use cdpr_core::controller::{ControlLaw, ControllerConfig, even_centres};
-use cdpr_core::math::{Real, Short, Vector3};
+use cdpr_core::controller::{ControllerConfig, FILE_ACCEL_FILTER_TIME};
+use cdpr_core::math::{Real, Short};
 use cdpr_core::tension::TensionMethod;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -18,9 +18,6 @@ pub const MAX_SAMPLES_PER_CYCLE: f64 = 200_000.0;
 
 /// Most control periods in one run (`cycles * period / dt`): about 5 minutes of computing.
 pub const MAX_SAMPLES_PER_RUN: f64 = 200_000_000.0;
-
-/// Most neurons of the network (each has 10 inputs and 3 weights).
-pub const MAX_NEURONS: usize = 1000;
 
 /// Most RK4 steps per control period: 100 already resolves dynamics 100 times faster
 /// than the control rate; more only multiplies the run time.
@@ -124,7 +121,7 @@ pub struct TrajectorySection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub period: Option<Real>,
     /// Hip position (m), gait only. Default [0, 0.94].
-    #[serde(deserialize_with = "crate::input::exact")]
+    #[serde(with = "cdpr_core::math::exact")]
     pub hip: [Real; 2],
     /// Thigh length `L_T` (m), gait only. Default 0.43.
     pub thigh_length: Real,
@@ -149,63 +146,15 @@ impl Default for TrajectorySection {
     }
 }
 
-/// The `e_ddot` low-pass time constant (s) of a scenario file that does not set
-/// `controller.accel_filter_time`. Measured (docs/scenario.md, "Chatter"): on the paper's
-/// gait it changes sim1's last-cycle RMS error by 1e-5 m; on two user gaits it removes the
-/// chatter (p99 tension rate 8-22 N/ms down to under 1.6 N/ms) and lowers the error by 7-9%.
-/// The paper's scenarios keep 0 explicitly.
-pub const USER_ACCEL_FILTER_TIME: Real = 0.005;
-
-/// Control law names in files.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum LawName {
-    /// Eq. (10).
-    #[default]
-    Aan,
-    /// Eq. (23).
-    Pd,
-}
-
-/// `[controller]`: the paper's Table 1 and docs/scenarios.md section 4 by default.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
+/// `[controller]`: the core's [`ControllerConfig`] key for key (its names, its defaults:
+/// the paper's Table 1 and docs/scenarios.md section 4, with the file default of
+/// `accel_filter_time`), plus where the initial weights come from. Reads and writes as one
+/// flat table; derefs to the configuration.
+#[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ControllerSection {
-    /// `"aan"` (eq. 10, default) or `"pd"` (eq. 23).
-    pub law: LawName,
-    /// `eta` of `r = e_dot + eta e` (1/s). Default 0.4.
-    pub eta: Real,
-    /// Dead-zone sharpness `gamma` (1/m^3). Default 120.
-    pub gamma: Real,
-    /// Diagonal of `K_p` (N, N, N m). Default [50, 50, 0.2].
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub kp: [Real; 3],
-    /// Diagonal of `K_d` (N, N, N m). Default [150, 150, 1].
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub kd: [Real; 3],
-    /// `Gamma = adaptation_gain I` of eq. (12). Default 12.
-    pub adaptation_gain: Real,
-    /// Forgetting factor `rho` of eq. (12). Default 1e-4.
-    pub rho: Real,
-    /// Number of neurons `L`. Default 9.
-    pub neurons: usize,
-    /// Range the centres are evenly spaced in. Default [-7, 7].
-    #[serde(deserialize_with = "crate::input::exact")]
-    pub centre_range: [Real; 2],
-    /// Explicit centres, one per neuron (overrides `neurons` and `centre_range`).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub centres: Option<Vec<Real>>,
-    /// Gaussian variance `p` of every neuron. Default 50.
-    pub width: Real,
-    /// Bound `W_max` on `|W|_F`. Default 150.
-    pub w_max: Real,
-    /// Projection boundary layer `epsilon` in (0, 1]. Default 0.1.
-    pub epsilon: Real,
-    /// Low-pass time constant (s) on the network's `e_ddot` input; 0 = the raw backward
-    /// difference of the paper (docs/scenarios.md section 4), which sim1-sim3 state
-    /// explicitly. Default [`USER_ACCEL_FILTER_TIME`] (5 ms): a raw `e_ddot` makes the
-    /// controller chatter on user gaits and noisy measurements (docs/scenario.md, "Chatter").
-    pub accel_filter_time: Real,
+    /// Gains, law and network.
+    #[serde(flatten)]
+    pub config: ControllerConfig,
     /// Initial weights: `"zero"` (default), a path to a `weights.csv` of an earlier run
     /// (relative to the scenario file), or `"scenario:NAME"` to first run scenario NAME
     /// (built-in or file) and start from its final weights.
@@ -214,51 +163,42 @@ pub struct ControllerSection {
 
 impl Default for ControllerSection {
     fn default() -> Self {
-        let c = ControllerConfig::paper();
         Self {
-            law: LawName::Aan,
-            eta: c.eta,
-            gamma: c.gamma,
-            kp: c.kp.into(),
-            kd: c.kd.into(),
-            adaptation_gain: c.adaptation_gain,
-            rho: c.rho,
-            neurons: c.neurons(),
-            centre_range: [-7.0, 7.0],
-            centres: None,
-            width: c.widths[0],
-            w_max: c.w_max,
-            epsilon: c.epsilon,
-            accel_filter_time: USER_ACCEL_FILTER_TIME,
+            config: ControllerConfig {
+                accel_filter_time: FILE_ACCEL_FILTER_TIME,
+                ..ControllerConfig::paper()
+            },
             initial_weights: "zero".into(),
         }
+    }
+}
+
+crate::config_section!(ControllerSection => ControllerConfig);
+
+impl crate::input::Section for ControllerSection {
+    type Config = ControllerConfig;
+    const EXPECTING: &'static str = "a [controller] table";
+    const OWN: &'static [(&'static str, crate::input::Own)] =
+        &[("initial_weights", crate::input::Own::String)];
+    fn assemble<E: serde::de::Error>(
+        config: ControllerConfig,
+        own: crate::input::OwnKeys,
+    ) -> Result<Self, E> {
+        let mut section = Self {
+            config,
+            ..Self::default()
+        };
+        for (key, value) in own {
+            section.initial_weights = crate::input::own_value(&key, value)?;
+        }
+        Ok(section)
     }
 }
 
 impl ControllerSection {
     /// The core configuration this section describes.
     pub fn config(&self) -> ControllerConfig {
-        let centres = self.centres.clone().unwrap_or_else(|| {
-            even_centres(self.neurons, self.centre_range[0], self.centre_range[1])
-        });
-        let widths = vec![self.width; centres.len()];
-        ControllerConfig {
-            law: match self.law {
-                LawName::Aan => ControlLaw::Aan,
-                LawName::Pd => ControlLaw::Pd,
-            },
-            eta: self.eta,
-            gamma: self.gamma,
-            kp: Vector3::from(self.kp),
-            kd: Vector3::from(self.kd),
-            adaptation_gain: self.adaptation_gain,
-            rho: self.rho,
-            centres,
-            widths,
-            w_max: self.w_max,
-            epsilon: self.epsilon,
-            accel_filter_time: self.accel_filter_time,
-        }
+        self.config.clone()
     }
 }
 
@@ -311,17 +251,6 @@ impl Default for SubjectSection {
     }
 }
 
-/// Tension method names in files.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
-#[serde(rename_all = "lowercase")]
-pub enum MethodName {
-    /// Eq. (9) with the minimum-tension rule, clamped (docs/scenarios.md section 3).
-    #[default]
-    Paper,
-    /// Exact bounds, least norm.
-    Bounded,
-}
-
 /// `[simulation]` (docs/scenarios.md section 6).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
@@ -333,7 +262,7 @@ pub struct SimulationSection {
     /// `"paper"` or `"bounded"`. Default: chosen by the robot, `"paper"` for 4 cables
     /// and `"bounded"` for 5 to 8 (the paper's eq. (9) needs exactly 4).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub tension_method: Option<MethodName>,
+    pub tension_method: Option<TensionMethod>,
 }
 
 impl Default for SimulationSection {
@@ -352,9 +281,9 @@ impl SimulationSection {
     pub fn method(&self, cables: usize) -> Result<TensionMethod, SimError> {
         match self.tension_method {
             None => Ok(TensionMethod::for_cables(cables)),
-            Some(MethodName::Bounded) => Ok(TensionMethod::Bounded),
-            Some(MethodName::Paper) if cables == 4 => Ok(TensionMethod::Paper),
-            Some(MethodName::Paper) => Err(field_error(
+            Some(TensionMethod::Bounded) => Ok(TensionMethod::Bounded),
+            Some(TensionMethod::Paper) if cables == 4 => Ok(TensionMethod::Paper),
+            Some(TensionMethod::Paper) => Err(field_error(
                 "simulation.tension_method",
                 format!(
                     "\"paper\" needs exactly 4 cables (eq. (9) has a single null vector), but the robot has {cables}: use \"bounded\" or remove the key"
@@ -485,29 +414,7 @@ impl Scenario {
             ));
         }
         let c = &self.controller;
-        let neurons = c.centres.as_ref().map_or(c.neurons, Vec::len);
-        if neurons > MAX_NEURONS {
-            return Err(field_error(
-                "controller.neurons",
-                format!("{neurons} is invalid: at most {MAX_NEURONS} neurons"),
-            ));
-        }
-        if c.centres.is_none() && c.neurons == 0 {
-            return Err(field_error(
-                "controller.neurons",
-                "0 is invalid: expected at least 1 neuron",
-            ));
-        }
-        let config = c.config();
-        config
-            .validate()
-            .and_then(|()| config.check_period(s.dt))
-            .map_err(|e| {
-                field_error(
-                    &format!("controller.{}", e.field),
-                    format!("{} is invalid: expected {}", Short(e.value), e.expected),
-                )
-            })?;
+        c.validate().and_then(|()| c.check_period(s.dt))?;
         let w = &c.initial_weights;
         if w.is_empty() {
             return Err(field_error(

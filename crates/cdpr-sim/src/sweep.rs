@@ -4,8 +4,8 @@
 use crate::batch::run_batch;
 use crate::metrics::{Convergence, CycleMetrics};
 use crate::run::RunOptions;
-use crate::scenario::LawName;
 use crate::{Scenario, SimError};
+use cdpr_core::controller::ControlLaw;
 use serde::Serialize;
 
 /// What a sweep does to its key at each value.
@@ -199,7 +199,7 @@ pub fn grid(
         points = points
             .into_iter()
             .flat_map(|(vals, s)| {
-                [LawName::Aan, LawName::Pd].map(|law| {
+                [ControlLaw::Aan, ControlLaw::Pd].map(|law| {
                     let mut s = s.clone();
                     s.controller.law = law;
                     (vals.clone(), s)

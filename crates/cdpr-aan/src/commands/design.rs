@@ -60,7 +60,9 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
     }
     let scenario = Scenario::resolve(&args.scenario)?;
     let file = match &args.robot {
-        Some(p) => cdpr_sim::robot_file::RobotFile::load(p)?,
+        Some(p) => {
+            <cdpr_sim::robot_file::RobotFile as cdpr_sim::robot_file::RobotFileExt>::load(p)?
+        }
         None => robot_file(&scenario)?,
     };
     if !(2..=1000).contains(&args.phi_samples) {

@@ -4,9 +4,9 @@ use super::parse_triple;
 use anyhow::{Context, Result, bail};
 use cdpr_core::prelude::*;
 use cdpr_core::tension::{TensionError, wrench_closure_margin};
-use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::with_cables;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -32,13 +32,11 @@ pub struct KinematicsArgs {
     json: bool,
 }
 
-/// Tension distribution methods on the command line.
-#[derive(Clone, Copy, ValueEnum)]
-enum Method {
-    /// Eq. (9) with the minimum-tension alpha rule, clamped at the limits (reports saturation).
-    Paper,
-    /// Exact limits, least 2-norm (fails with the bound that cannot be met).
-    Bounded,
+/// `--method`: a [`TensionMethod`] by its name.
+fn parse_method(name: &str) -> Result<TensionMethod, String> {
+    TensionMethod::from_name(name).ok_or_else(|| {
+        format!("`{name}` is not a method: \"paper\" (eq. (9), clamped) or \"bounded\" (exact limits, least norm)")
+    })
 }
 
 /// Arguments of `tensions`.
@@ -51,9 +49,11 @@ pub struct TensionsArgs {
     /// still is 0,58.86,0.
     #[arg(long, value_name = "FX,FY,MZ", allow_hyphen_values = true)]
     wrench: String,
-    /// Tension distribution method.
-    #[arg(long, value_enum, default_value = "bounded")]
-    method: Method,
+    /// Tension distribution method: "paper" (eq. (9) with the minimum-tension alpha rule,
+    /// clamped at the limits, reports saturation; 4 cables) or "bounded" (exact limits,
+    /// least 2-norm; fails with the bound that cannot be met).
+    #[arg(long, value_parser = parse_method, default_value = "bounded")]
+    method: TensionMethod,
     /// Robot file (TOML); default: the paper's robot.
     #[arg(long, value_name = "FILE")]
     robot: Option<PathBuf>,
@@ -68,7 +68,7 @@ fn load_robot(path: &Option<PathBuf>) -> Result<RobotFile> {
         Some(p) => RobotFile::load(p)?,
     };
     // build once to validate (mass, anchors, ...)
-    with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ()))?;
+    with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ()).map_err(cdpr_sim::SimError::from))?;
     Ok(file)
 }
 
@@ -172,10 +172,7 @@ pub fn tensions(args: TensionsArgs) -> Result<()> {
     let file = load_robot(&args.robot)?;
     let q = Pose::from(parse_triple(&args.pose, "--pose")?);
     let w = Wrench::from(parse_triple(&args.wrench, "--wrench")?);
-    let method = match args.method {
-        Method::Paper => TensionMethod::Paper,
-        Method::Bounded => TensionMethod::Bounded,
-    };
+    let method = args.method;
     with_cables!(file.cables.len(), N => Ok::<_, cdpr_sim::SimError>(tensions_n::<N>(&file.build::<N>()?, &q, &w, method, args.json)))?
 }
 

@@ -24,6 +24,8 @@ use thiserror::Error;
 
 /// Which control law [`Controller::step`] applies.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum ControlLaw {
     /// The bounded assist-as-needed law, eq. (10).
     Aan,
@@ -39,39 +41,74 @@ impl ControlLaw {
             Self::Pd => "pd",
         }
     }
+
+    /// The law named `name` (as [`ControlLaw::name`] writes it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Aan, Self::Pd].into_iter().find(|l| l.name() == name)
+    }
 }
 
-/// Gains and parameters of the controller, defaults from the paper's Table 1 and docs/scenarios.md
-/// section 4. Units follow from `tau0` in (N, N, N m) and errors in (m, m, rad).
+/// Most neurons of the network (each has 10 inputs and 3 weights): a bound on what a
+/// configuration may allocate.
+pub const MAX_NEURONS: usize = 1000;
+
+/// The `e_ddot` low-pass time constant (s) of a scenario file's `[controller]` that does
+/// not set `accel_filter_time`. Measured (docs/scenario.md, "Chatter"): on the paper's gait
+/// it changes sim1's last-cycle RMS error by 1e-5 m; on two user gaits it removes the chatter
+/// (p99 tension rate 8-22 N/ms down to under 1.6 N/ms) and lowers the error by 7-9%. The
+/// paper's scenarios, and [`ControllerConfig::paper`], keep 0.
+pub const FILE_ACCEL_FILTER_TIME: Real = 0.005;
+
+#[cfg(feature = "serde")]
+fn file_accel_filter_time() -> Real {
+    FILE_ACCEL_FILTER_TIME
+}
+
+/// Gains and parameters of the controller, defaults from the paper's Table 1 and
+/// docs/scenarios.md section 4. Units follow from `tau0` in (N, N, N m) and errors in
+/// (m, m, rad). With the `serde` feature this is the `[controller]` section of a scenario
+/// file, key for key (docs/scenario.md).
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct ControllerConfig {
-    /// Control law. Default: [`ControlLaw::Aan`].
+    /// Control law, `"aan"` (eq. 10) or `"pd"` (eq. 23). Default: [`ControlLaw::Aan`].
     pub law: ControlLaw,
     /// `eta` of the filtered error `r = e_dot + eta e` (1/s). Default 0.4.
     pub eta: Real,
     /// Dead-zone sharpness `gamma` of `tanh(gamma x^3)` (1/m^3 for positions). Default 120.
     pub gamma: Real,
     /// Diagonal of `K_p` (N, N, N m). Default (50, 50, 0.2).
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub kp: Vector3,
     /// Diagonal of `K_d` (N, N, N m). Default (150, 150, 1).
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub kd: Vector3,
     /// Adaptation gain: `Gamma = adaptation_gain I` (eq. (12)). Default 12.
     pub adaptation_gain: Real,
     /// Forgetting factor `rho` of eq. (12) (dimensionless; `W` decays as `exp(-rho Gamma t)`
     /// when `r = 0`). Default 1e-4 (sim1); sim2 and sim3 use 0.1.
     pub rho: Real,
-    /// Centre of each neuron, the same for all 10 inputs (`L = centres.len()`).
-    /// Default: 9 centres evenly spaced in [-7, 7].
-    pub centres: Vec<Real>,
-    /// Variance `p` of each neuron's Gaussian, the same for all inputs. Default 50 each.
-    pub widths: Vec<Real>,
+    /// Number of neurons `L`, their centres evenly spaced in `centre_range`. Default 9.
+    pub neurons: usize,
+    /// Range the centres are evenly spaced in, the same for all 10 inputs. Default [-7, 7].
+    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
+    pub centre_range: [Real; 2],
+    /// Explicit centres, one per neuron (overrides `neurons` and `centre_range`).
+    #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
+    pub centres: Option<Vec<Real>>,
+    /// Variance `p` of every neuron's Gaussian, the same for all inputs. Default 50.
+    pub width: Real,
     /// Bound `W_max` on `|W|_F` enforced by the projection. Default 150.
     pub w_max: Real,
     /// Projection boundary-layer width `epsilon` in (0, 1]. Default 0.1.
     pub epsilon: Real,
     /// Time constant (s) of a first-order low-pass filter on the backward-difference
-    /// `e_ddot` fed to the network; 0 (default, docs/scenarios.md section 4) feeds it raw. A real
-    /// robot with velocity noise wants a few ms: the difference amplifies noise by `1/dt`.
+    /// `e_ddot` fed to the network; 0 feeds it raw (the paper, docs/scenarios.md section 4).
+    /// [`ControllerConfig::paper`] has 0; a file that omits the key gets
+    /// [`FILE_ACCEL_FILTER_TIME`]. A real robot with velocity noise wants a few ms: the
+    /// difference amplifies noise by `1/dt`.
+    #[cfg_attr(feature = "serde", serde(default = "file_accel_filter_time"))]
     pub accel_filter_time: Real,
 }
 
@@ -92,11 +129,22 @@ impl ControllerConfig {
             kd: Vector3::new(150.0, 150.0, 1.0),
             adaptation_gain: 12.0,
             rho: 1e-4,
-            centres: even_centres(9, -7.0, 7.0),
-            widths: vec![50.0; 9],
+            neurons: 9,
+            centre_range: [-7.0, 7.0],
+            centres: None,
+            width: 50.0,
             w_max: 150.0,
             epsilon: 0.1,
             accel_filter_time: 0.0,
+        }
+    }
+
+    /// The centre of each neuron: the explicit `centres`, or `neurons` evenly spaced in
+    /// `centre_range`.
+    pub fn centres(&self) -> Vec<Real> {
+        match &self.centres {
+            Some(c) => c.clone(),
+            None => even_centres(self.neurons, self.centre_range[0], self.centre_range[1]),
         }
     }
 
@@ -107,6 +155,7 @@ impl ControllerConfig {
                 Ok(())
             } else {
                 Err(ConfigError {
+                    section: "controller",
                     field,
                     value: v,
                     expected: "a finite number > 0",
@@ -122,40 +171,43 @@ impl ControllerConfig {
         positive("adaptation_gain", self.adaptation_gain)?;
         if !(self.rho.is_finite() && self.rho >= 0.0) {
             return Err(ConfigError {
+                section: "controller",
                 field: "rho",
                 value: self.rho,
                 expected: "a finite number >= 0",
             });
         }
-        if self.centres.is_empty() {
+        let neurons = self.neurons();
+        if neurons == 0 || neurons > MAX_NEURONS {
             return Err(ConfigError {
-                field: "neurons",
-                value: 0.0,
-                expected: "at least 1 neuron",
+                section: "controller",
+                field: if self.centres.is_some() {
+                    "centres"
+                } else {
+                    "neurons"
+                },
+                value: neurons as Real,
+                expected: "at least 1 and at most 1000 neurons",
             });
         }
-        if self.widths.len() != self.centres.len() {
-            return Err(ConfigError {
-                field: "widths",
-                value: self.widths.len() as Real,
-                expected: "one width per neuron",
-            });
-        }
-        for &c in &self.centres {
-            if !c.is_finite() {
+        for (field, values) in [
+            ("centres", self.centres.as_deref().unwrap_or_default()),
+            ("centre_range", &self.centre_range[..]),
+        ] {
+            if let Some(&c) = values.iter().find(|c| !c.is_finite()) {
                 return Err(ConfigError {
-                    field: "centres",
+                    section: "controller",
+                    field,
                     value: c,
                     expected: "finite numbers",
                 });
             }
         }
-        for &p in &self.widths {
-            positive("widths", p)?;
-        }
+        positive("width", self.width)?;
         positive("w_max", self.w_max)?;
         if !(self.accel_filter_time.is_finite() && self.accel_filter_time >= 0.0) {
             return Err(ConfigError {
+                section: "controller",
                 field: "accel_filter_time",
                 value: self.accel_filter_time,
                 expected: "a finite time >= 0 s",
@@ -163,6 +215,7 @@ impl ControllerConfig {
         }
         if !(self.epsilon > 0.0 && self.epsilon <= 1.0) {
             return Err(ConfigError {
+                section: "controller",
                 field: "epsilon",
                 value: self.epsilon,
                 expected: "a number in (0, 1]",
@@ -181,6 +234,7 @@ impl ControllerConfig {
     pub fn check_period(&self, dt: Real) -> Result<(), ConfigError> {
         if !(self.rho * self.adaptation_gain * dt < 2.0) {
             return Err(ConfigError {
+                section: "controller",
                 field: "rho",
                 value: self.rho,
                 expected: "rho * adaptation_gain * dt < 2 (stable explicit Euler for eq. (12))",
@@ -188,6 +242,7 @@ impl ControllerConfig {
         }
         if !(self.eta * dt <= 1.0) {
             return Err(ConfigError {
+                section: "controller",
                 field: "eta",
                 value: self.eta,
                 expected: "eta * dt <= 1 (an error decay rate the control period can realise)",
@@ -196,9 +251,9 @@ impl ControllerConfig {
         Ok(())
     }
 
-    /// Number of neurons `L`.
+    /// Number of neurons `L` (of the explicit centres, when given).
     pub fn neurons(&self) -> usize {
-        self.centres.len()
+        self.centres.as_ref().map_or(self.neurons, Vec::len)
     }
 }
 
@@ -213,17 +268,7 @@ pub fn even_centres(count: usize, lo: Real, hi: Real) -> Vec<Real> {
     }
 }
 
-/// A configuration field with a bad value.
-#[derive(Clone, Debug, Error, PartialEq)]
-#[error("controller field `{field}` = {} is invalid: expected {expected}", crate::math::Short(*.value))]
-pub struct ConfigError {
-    /// The field's name.
-    pub field: &'static str,
-    /// The offending value.
-    pub value: Real,
-    /// What the field must be.
-    pub expected: &'static str,
-}
+pub use crate::ConfigError;
 
 /// Why a control step was refused. The controller's state is unchanged.
 #[derive(Clone, Copy, Debug, Error, PartialEq)]
@@ -326,7 +371,8 @@ impl Controller {
     /// A controller with zero weights; fails on an invalid configuration.
     pub fn new(config: ControllerConfig) -> Result<Self, ConfigError> {
         config.validate()?;
-        let network = RbfNetwork::new(&config.centres, &config.widths);
+        let centres = config.centres();
+        let network = RbfNetwork::new(&centres, &vec![config.width; centres.len()]);
         let update = vec![Wrench::zeros(); config.neurons()];
         Ok(Self {
             config,

@@ -207,14 +207,18 @@ fn invalid_config_names_field() {
         (Box::new(|c| c.w_max = 0.0), "w_max"),
         (Box::new(|c| c.epsilon = 1.5), "epsilon"),
         (Box::new(|c| c.rho = -0.1), "rho"),
+        (Box::new(|c| c.neurons = 0), "neurons"),
+        (Box::new(|c| c.neurons = 1001), "neurons"),
+        (Box::new(|c| c.centres = Some(Vec::new())), "centres"),
         (
-            Box::new(|c| {
-                c.centres.clear();
-                c.widths.clear();
-            }),
-            "neurons",
+            Box::new(|c| c.centres = Some(vec![0.0, f64::NAN])),
+            "centres",
         ),
-        (Box::new(|c| c.widths[0] = 0.0), "widths"),
+        (
+            Box::new(|c| c.centre_range = [-7.0, f64::INFINITY]),
+            "centre_range",
+        ),
+        (Box::new(|c| c.width = 0.0), "width"),
     ];
     for (mutate, field) in cases {
         let mut c = ControllerConfig::paper();
@@ -253,8 +257,8 @@ fn save_restore_replays_exactly() {
     let second: Vec<Wrench> = (500..1000).map(|k| drive(&mut c, k, &mut out)).collect();
     assert_eq!(first, second);
     let mut small = Controller::new(ControllerConfig {
-        centres: vec![0.0],
-        widths: vec![1.0],
+        centres: Some(vec![0.0]),
+        width: 1.0,
         ..ControllerConfig::paper()
     })
     .unwrap();

@@ -1,7 +1,7 @@
 //! Scenario and robot files: defaults, unknown keys with their line, validation naming the
 //! field, and refusals before any work.
 
-use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::{RunOptions, Scenario, SimError, run};
 use std::path::Path;
 
@@ -213,7 +213,7 @@ fn six_cable_example_file_matches_the_code() {
         "{}/../../examples/six-cable-robot.toml",
         env!("CARGO_MANIFEST_DIR")
     );
-    let file = cdpr_sim::robot_file::RobotFile::load(std::path::Path::new(&path)).unwrap();
+    let file = RobotFile::load(std::path::Path::new(&path)).unwrap();
     let robot = file.build::<6>().unwrap();
     assert_eq!(robot, cdpr_core::robot::CableRobot::six_cable_example());
 }
@@ -226,4 +226,48 @@ fn weights_nan_first_row_is_refused_and_bom_accepted() {
     assert!(e.to_string().contains("w.csv"), "{e}");
     let ok = cdpr_sim::weights::parse("\u{feff}w_x,w_y,w_phi\n1,2,3\n4,5,6\n", "w.csv", 2).unwrap();
     assert_eq!(ok.len(), 2);
+}
+
+/// Files of v0.1 load unchanged and mean the same: every key of a scenario as v0.1 wrote it
+/// (`scenario show sim2`, uncommented) is sim2 exactly, and v0.1's printed robot file is
+/// the paper's robot. The configurations now come from the core's own (de)serialisation, so
+/// this pins the file format across that change.
+#[test]
+fn v0_1_files_load_unchanged() {
+    let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/sim/v0.1"));
+    let every = Scenario::resolve(&dir.join("every-key.toml").display().to_string()).unwrap();
+    let sim2 = Scenario::builtin("sim2").unwrap();
+    assert_eq!(every.controller, sim2.controller);
+    assert_eq!(every.supervisor, sim2.supervisor);
+    assert_eq!(every.faults, sim2.faults);
+    assert_eq!(every.subject, sim2.subject);
+    assert_eq!(every.simulation, sim2.simulation);
+    assert_eq!(every.to_toml(), sim2.to_toml());
+    let robot = RobotFile::load(&dir.join("robot.toml")).unwrap();
+    assert_eq!(robot, RobotFile::default());
+}
+
+/// Every scenario and robot file in the repository loads and passes the checks made before
+/// a run: the examples and the built-in scenarios.
+#[test]
+fn every_file_in_the_repository_loads() {
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+    let mut files: Vec<_> = ["examples", "crates/cdpr-sim/scenarios"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(root.join(d)).unwrap())
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "toml"))
+        .collect();
+    files.sort();
+    assert!(files.len() >= 8, "{files:?}");
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap();
+        if text.contains("[[cables]]") {
+            RobotFile::load(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        } else {
+            let s = Scenario::resolve(&f.display().to_string())
+                .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+            cdpr_sim::run::preflight(&s).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        }
+    }
 }

@@ -132,7 +132,7 @@ fn sweeps_reach_vector_components_factors_and_log_ranges() {
     let s = p.apply(&base, 10.0).unwrap();
     assert_eq!(
         s.controller.kp,
-        [10.0, base.controller.kp[1], base.controller.kp[2]]
+        cdpr_core::math::Vector3::new(10.0, base.controller.kp[1], base.controller.kp[2])
     );
     // a factor on a vector keeps the ratios of its components (kp mixes N and N m)
     let p = ParamRange::parse("controller.kp*=0.5:2:4").unwrap();

@@ -2,7 +2,7 @@
 //! a hold within 50 ms, results never leave the limits, and the parsers never panic.
 
 use cdpr_sim::faults::DisturbanceKind;
-use cdpr_sim::robot_file::RobotFile;
+use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::run::{Observer, SampleView};
 use cdpr_sim::trajectory::SplineTrajectory;
 use cdpr_sim::{RunOptions, Scenario, SimError, run};
@@ -112,7 +112,7 @@ fn six_cable_defaults_to_the_bounded_method_and_refuses_paper() {
         .map(|c| c.min_closure_margin)
         .fold(1.0, f64::min);
     assert!(margin > 0.0 && margin < 1.0, "{margin}");
-    s.simulation.tension_method = Some(cdpr_sim::scenario::MethodName::Paper);
+    s.simulation.tension_method = Some(cdpr_core::tension::TensionMethod::Paper);
     let e = cdpr_sim::run::preflight(&s).unwrap_err().to_string();
     assert!(e.contains("exactly 4 cables") && e.contains("has 6"), "{e}");
 }
