@@ -50,7 +50,7 @@ pub fn ability_figures(out: &Path, points: &[SweepPoint]) -> Result<()> {
         |law: &str, f: &dyn Fn(&cdpr_sim::metrics::CycleMetrics) -> f64| -> Vec<(f64, f64)> {
             points
                 .iter()
-                .filter(|p| p.law == law)
+                .filter(|p| p.law.name() == law)
                 .map(|p| {
                     let v = p.result.as_ref().map_or(f64::NAN, f);
                     (p.values[0].1, v)
@@ -61,7 +61,11 @@ pub fn ability_figures(out: &Path, points: &[SweepPoint]) -> Result<()> {
         .iter()
         .filter_map(|p| {
             p.result.as_ref().err().map(|e| {
-                let law = if p.law == "pd" { "PD-type" } else { "AAN" };
+                let law = if p.law == cdpr_core::controller::ControlLaw::Pd {
+                    "PD-type"
+                } else {
+                    "AAN"
+                };
                 (p.values[0].1, format!("{law}: {e}"))
             })
         })
@@ -194,7 +198,7 @@ pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
     let pick = |law: &str, v: f64| {
         ability
             .iter()
-            .find(|p| p.law == law && (p.values[0].1 - v).abs() < 1e-9)
+            .find(|p| p.law.name() == law && (p.values[0].1 - v).abs() < 1e-9)
             .map(|p| p.result.as_ref())
     };
     for i in 0..=10 {

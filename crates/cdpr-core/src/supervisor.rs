@@ -164,6 +164,8 @@ impl SupervisorConfig {
 
 /// Where the supervisor is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum SupervisorState {
     /// Not started: holds the body at the first measured pose (lowest tensions before any
     /// measurement arrived).
@@ -174,6 +176,13 @@ pub enum SupervisorState {
     Degraded,
     /// A fault tripped: ramping to and keeping the hold. Latched.
     Holding,
+}
+
+impl core::fmt::Display for SupervisorState {
+    /// The name, as in files.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl SupervisorState {
@@ -195,6 +204,8 @@ impl SupervisorState {
 
 /// Why the supervisor changed state.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum FaultReason {
     /// `start` was called (not a fault: Ready to Running).
     Started,
@@ -230,6 +241,13 @@ pub enum FaultReason {
     ModelError,
     /// The pose could not be estimated from the sensors (e.g. inconsistent cable lengths).
     EstimationFailed,
+}
+
+impl core::fmt::Display for FaultReason {
+    /// The name, as in files.
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl FaultReason {

@@ -137,6 +137,13 @@ pub enum SimError {
     /// A bad weights file.
     #[error("{0}")]
     Weights(String),
+    /// Initial weights that do not fit the controller (another number of neurons).
+    #[error("initial weights: {source}")]
+    InitialWeights {
+        /// Why the controller refused them.
+        #[source]
+        source: cdpr_core::controller::StateError,
+    },
     /// Neither a built-in scenario nor a file.
     #[error("unknown scenario `{0}`: not a built-in (sim1, sim2, sim3) and no such file")]
     UnknownScenario(String),

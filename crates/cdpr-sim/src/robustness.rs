@@ -6,6 +6,7 @@ use crate::faults::{DisturbanceKind, FaultSection};
 use crate::rng::Rng;
 use crate::run::{RunOptions, RunSummary};
 use crate::{Scenario, SimError};
+use cdpr_core::supervisor::{FaultReason, SupervisorState};
 use serde::Serialize;
 
 /// Largest drift of the body after a trip (m) for a hold to count as holding it (`held` or
@@ -274,17 +275,31 @@ pub struct RobustnessRow {
     pub max_tension_n: f64,
     /// Least wrench-closure margin of the true pose over the run.
     pub min_closure_margin: f64,
-    /// Supervisor state at the end.
-    pub supervisor: String,
+    /// Whether the run started (false: refused or failed before its first step).
+    pub ran: bool,
+    /// Supervisor state at the end (`None`: disabled, or the run did not start).
+    #[serde(with = "crate::run::state_or_disabled")]
+    pub supervisor: Option<SupervisorState>,
     /// Trip time (s), if it tripped.
     pub tripped_at_s: Option<f64>,
     /// Trip reason.
-    pub reason: String,
+    pub reason: Option<FaultReason>,
     /// Largest distance of the body from where it was at the trip, over the rest of the run
     /// (m); NaN without a trip.
     pub drift_after_trip_m: f64,
     /// Cables (1-based) left out of the allocation at the end, space-separated.
     pub failed_cables: String,
+}
+
+impl RobustnessRow {
+    /// The supervisor's final state as written in tables: its name, `disabled`, or empty
+    /// for a run that did not start.
+    pub fn supervisor_name(&self) -> &'static str {
+        match (self.ran, self.supervisor) {
+            (false, _) => "",
+            (true, state) => state.map_or("disabled", SupervisorState::name),
+        }
+    }
 }
 
 /// Judges one run: `limits` are `(tau_min, tau_max)` (N), `error_bound` the largest position
@@ -309,9 +324,10 @@ pub fn judge(
         min_tension_n: f64::NAN,
         max_tension_n: f64::NAN,
         min_closure_margin: f64::NAN,
-        supervisor: String::new(),
+        ran: false,
+        supervisor: None,
         tripped_at_s: None,
-        reason: String::new(),
+        reason: None,
         drift_after_trip_m: f64::NAN,
         failed_cables: String::new(),
     };
@@ -347,9 +363,10 @@ pub fn judge(
         .iter()
         .map(|c| c.min_closure_margin)
         .fold(f64::INFINITY, f64::min);
-    row.supervisor = s.supervisor.final_state.clone();
+    row.ran = true;
+    row.supervisor = s.supervisor.final_state;
     row.tripped_at_s = s.supervisor.tripped_at_s;
-    row.reason = s.supervisor.reason.clone().unwrap_or_default();
+    row.reason = s.supervisor.reason;
     row.drift_after_trip_m = s.supervisor.drift_after_trip_m.unwrap_or(f64::NAN);
     row.failed_cables = s
         .supervisor
@@ -361,7 +378,7 @@ pub fn judge(
     let in_limits = row.min_tension_n >= limits.0 - 1e-9 && row.max_tension_n <= limits.1 + 1e-9;
     let finite = row.rms_error_m.is_finite() && row.max_error_m.is_finite();
     let tripped = s.supervisor.tripped_at_s.is_some();
-    let state = s.supervisor.final_state.as_str();
+    let state = s.supervisor.final_state;
     row.outcome = if !in_limits {
         row.note = "a commanded tension left its limits".into();
         Outcome::Unsafe
@@ -387,12 +404,12 @@ pub fn judge(
             };
             row.note = format!("{moved}{why}");
             Outcome::Unsafe
-        } else if state == "degraded" {
+        } else if state == Some(SupervisorState::Degraded) {
             Outcome::Degraded
-        } else if state == "holding" {
+        } else if state == Some(SupervisorState::Holding) {
             Outcome::Held
         } else {
-            row.note = format!("tripped, then ended {state}");
+            row.note = format!("tripped, then ended {}", s.supervisor.state_name());
             Outcome::Unsafe
         }
     } else if !s.complete {

@@ -11,7 +11,7 @@ use crate::simulation::{Simulation, SimulationParts};
 use crate::trajectory::Trajectory;
 use crate::{SimError, weights, with_cables};
 use cdpr_core::control_loop::{ControlLoop, LoopConfig};
-use cdpr_core::controller::{ControlOutput, Controller, ControllerState, DesiredState};
+use cdpr_core::controller::{ControlLaw, ControlOutput, Controller, ControllerState, DesiredState};
 use cdpr_core::math::{Real, Vector2, Wrench};
 use cdpr_core::robot::CableRobot;
 use cdpr_core::supervisor::{FaultReason, SupervisorState};
@@ -98,12 +98,13 @@ pub struct RunOptions {
 pub struct SupervisorSummary {
     /// Enabled for this run.
     pub enabled: bool,
-    /// State at the end.
-    pub final_state: String,
+    /// State at the end; `None` (`"disabled"` in files) when the supervisor was off.
+    #[serde(with = "state_or_disabled")]
+    pub final_state: Option<SupervisorState>,
     /// Time of the trip (s), if it tripped.
     pub tripped_at_s: Option<Real>,
     /// Reason of the trip.
-    pub reason: Option<String>,
+    pub reason: Option<FaultReason>,
     /// Samples in which the tension rate limit acted.
     pub rate_limited_samples: u64,
     /// Cables (1-based) left out of the allocation at the end (lost or declared failed).
@@ -122,6 +123,45 @@ fn yes() -> bool {
     true
 }
 
+impl SupervisorSummary {
+    /// Whether the run ended with the supervisor holding the body.
+    pub fn holding(&self) -> bool {
+        self.final_state == Some(SupervisorState::Holding)
+    }
+
+    /// The final state's name, `"disabled"` without a supervisor.
+    pub fn state_name(&self) -> &'static str {
+        self.final_state.map_or("disabled", SupervisorState::name)
+    }
+}
+
+/// `Option<SupervisorState>` in files: the state's name, or `"disabled"`. Use with
+/// `#[serde(with = "cdpr_sim::run::state_or_disabled")]`.
+pub mod state_or_disabled {
+    use cdpr_core::supervisor::SupervisorState;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// Writes the name.
+    pub fn serialize<S: Serializer>(v: &Option<SupervisorState>, s: S) -> Result<S::Ok, S::Error> {
+        match v {
+            Some(state) => state.serialize(s),
+            None => s.serialize_str("disabled"),
+        }
+    }
+
+    /// Reads a name.
+    pub fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Option<SupervisorState>, D::Error> {
+        let name = String::deserialize(d)?;
+        if name == "disabled" {
+            return Ok(None);
+        }
+        SupervisorState::deserialize(serde::de::value::StrDeserializer::<D::Error>::new(&name))
+            .map(Some)
+    }
+}
+
 /// The result of a run: one [`CycleMetrics`] per completed cycle, and whether it completed.
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct RunSummary {
@@ -134,8 +174,8 @@ pub struct RunSummary {
     /// Why the run stopped early, if it did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub error: Option<String>,
-    /// Control law (`aan`, `pd`).
-    pub law: String,
+    /// Control law (`aan`, `pd` in files).
+    pub law: ControlLaw,
     /// Subject kind.
     pub subject: String,
     /// Number of cables.
@@ -298,17 +338,14 @@ pub fn control_loop<const N: usize>(
         Some(w) => w.to_vec(),
         None => initial_weights(scenario, neurons, 0)?,
     };
-    let mut controller = Controller::new(config).map_err(|e| SimError::Config {
-        field: format!("controller.{}", e.field),
-        message: e.to_string(),
-    })?;
+    let mut controller = Controller::new(config)?;
     controller
         .restore(&ControllerState {
             weights: w0,
             previous_error_rate: None,
             filtered_error_accel: Default::default(),
         })
-        .map_err(|e| SimError::Weights(format!("initial weights: {e}")))?;
+        .map_err(|source| SimError::InitialWeights { source })?;
     let loop_config = LoopConfig {
         method,
         supervisor: scenario
@@ -317,14 +354,7 @@ pub fn control_loop<const N: usize>(
             .then(|| scenario.supervisor.config()),
     };
     ControlLoop::new(scenario.faults.model(nominal), controller, loop_config).map_err(|e| match e {
-        cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::Config {
-            field: format!("supervisor.{}", e.field),
-            message: format!(
-                "{} is invalid: expected {}",
-                cdpr_core::math::Short(e.value),
-                e.expected
-            ),
-        },
+        cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::from(e),
         other => SimError::Loop(other),
     })
 }
@@ -419,7 +449,7 @@ fn run_with<const N: usize>(
         description: scenario.description.clone(),
         complete: false,
         error: None,
-        law: scenario.controller.config().law.name().into(),
+        law: scenario.controller.law,
         subject: sim.subject().name().into(),
         cables: N,
         ..Default::default()
@@ -517,16 +547,16 @@ fn run_with<const N: usize>(
         let first = sup.first_fault();
         summary.supervisor = SupervisorSummary {
             enabled: true,
-            final_state: sup.state().name().into(),
+            final_state: Some(sup.state()),
             tripped_at_s: first.map(|f| f.0),
-            reason: first.map(|f| f.1.name().into()),
+            reason: first.map(|f| f.1),
             rate_limited_samples: rate_limited,
             failed_cables: sup.failed_cables().numbers().collect(),
             drift_after_trip_m: trip_position.map(|_| drift),
             hold_feasible,
         };
     } else {
-        summary.supervisor.final_state = "disabled".into();
+        summary.supervisor.final_state = None;
         summary.supervisor.hold_feasible = true;
     }
     Ok(summary)

@@ -6,6 +6,7 @@ use crate::metrics::{Convergence, CycleMetrics};
 use crate::run::RunOptions;
 use crate::{Scenario, SimError};
 use cdpr_core::controller::ControlLaw;
+use cdpr_core::supervisor::FaultReason;
 use serde::Serialize;
 
 /// What a sweep does to its key at each value.
@@ -166,7 +167,7 @@ pub struct SweepPoint {
     /// `(key, value)` of every swept parameter.
     pub values: Vec<(String, f64)>,
     /// Control law of this run.
-    pub law: String,
+    pub law: ControlLaw,
     /// Last-cycle metrics, or why the run failed.
     pub result: Result<CycleMetrics, String>,
     /// Cycles to converge and the asymptotic error (default for a failed run).
@@ -226,7 +227,7 @@ pub fn sweep(
         .into_iter()
         .zip(results)
         .map(|((values, s), r)| {
-            let law = s.controller.config().law.name().to_string();
+            let law = s.controller.law;
             let convergence = r
                 .as_ref()
                 .map(|sum| sum.convergence.clone())
@@ -234,9 +235,9 @@ pub fn sweep(
             let result = match r {
                 Err(e) => Err(e.to_string()),
                 Ok(sum) if !sum.complete => Err(sum.error.unwrap_or_else(|| "incomplete".into())),
-                Ok(sum) if sum.supervisor.final_state == "holding" => Err(format!(
+                Ok(sum) if sum.supervisor.holding() => Err(format!(
                     "supervisor holding ({})",
-                    sum.supervisor.reason.unwrap_or_default()
+                    sum.supervisor.reason.map_or("", FaultReason::name)
                 )),
                 Ok(sum) => sum
                     .last_cycle()

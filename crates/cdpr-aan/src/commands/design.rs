@@ -402,7 +402,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
         let laws: Vec<&str> = if args.compare_law {
             vec!["aan", "pd"]
         } else {
-            vec![points[0].law.as_str()]
+            vec![points[0].law.name()]
         };
         for (col, label, get) in METRICS {
             let mut chart = Chart::new(&format!("{label} against {key} (last cycle)"), key, label)
@@ -412,7 +412,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
                 // a failed point is a gap in its line, with a cross and its reason
                 let pts = points
                     .iter()
-                    .filter(|p| p.law == *law)
+                    .filter(|p| p.law.name() == *law)
                     .map(|p| (p.values[0].1, p.result.as_ref().map_or(f64::NAN, get)))
                     .collect();
                 chart = chart.line(
@@ -424,7 +424,7 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
                     pts,
                 );
             }
-            for p in points.iter().filter(|p| laws.contains(&p.law.as_str())) {
+            for p in points.iter().filter(|p| laws.contains(&p.law.name())) {
                 if let Err(why) = &p.result {
                     chart = chart.failed(p.values[0].1, &format!("{}: {why}", p.law));
                 }
@@ -628,7 +628,7 @@ fn grid_charts(
     best: Option<usize>,
 ) -> Result<()> {
     let (xs, ys) = (params[0].values(), params[1].values());
-    let mut laws: Vec<&str> = points.iter().map(|p| p.law.as_str()).collect();
+    let mut laws: Vec<&str> = points.iter().map(|p| p.law.name()).collect();
     laws.dedup();
     laws.sort_unstable();
     laws.dedup();
@@ -637,7 +637,7 @@ fn grid_charts(
         let of_law: Vec<(usize, &SweepPoint)> = points
             .iter()
             .enumerate()
-            .filter(|(_, p)| p.law == *law)
+            .filter(|(_, p)| p.law.name() == *law)
             .collect();
         for (col, label, get) in METRICS {
             let mut values = vec![None; xs.len() * ys.len()];

@@ -141,9 +141,9 @@ fn csv(rows: &[RobustnessRow]) -> String {
             r.min_tension_n,
             r.max_tension_n,
             r.min_closure_margin,
-            r.supervisor,
+            r.supervisor_name(),
             r.tripped_at_s.map(|t| t.to_string()).unwrap_or_default(),
-            r.reason,
+            r.reason.map_or("", |r| r.name()),
             if r.drift_after_trip_m.is_nan() {
                 String::new()
             } else {
@@ -320,11 +320,11 @@ fn markdown(
             r.effort_n_s,
             r.min_tension_n,
             r.max_tension_n,
-            r.supervisor,
+            r.supervisor_name(),
             r.tripped_at_s
                 .map(|t| format!("{t:.3}"))
                 .unwrap_or_else(|| "-".into()),
-            if r.reason.is_empty() { "-" } else { &r.reason },
+            r.reason.map_or("-", |r| r.name()),
             if r.drift_after_trip_m.is_nan() {
                 "-".to_string()
             } else {
@@ -368,7 +368,7 @@ fn markdown(
                 format!(
                     "trial {} ({} at {:.3} s)",
                     r.size,
-                    r.reason,
+                    r.reason.map_or("", |r| r.name()),
                     r.tripped_at_s.unwrap_or(f64::NAN)
                 )
             })

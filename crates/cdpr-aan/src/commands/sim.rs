@@ -203,7 +203,7 @@ fn simulate_into(
         let note = match (&sup.reason, sup.tripped_at_s) {
             (Some(reason), Some(t)) => Some(format!(
                 "supervisor {} from t = {t:.3} s: {reason}",
-                sup.final_state
+                sup.state_name()
             )),
             _ if !summary.complete => Some("the run stopped early".into()),
             _ => None,
@@ -369,7 +369,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
                     (Some(reason), Some(t)) => {
                         format!(
                             ", supervisor {} since t = {t:.3} s ({reason})",
-                            sup.final_state
+                            sup.state_name()
                         )
                     }
                     _ => String::new(),
@@ -455,7 +455,7 @@ fn print_summary(s: &RunSummary, dir: &Path) {
         ),
         _ => {}
     }
-    println!("supervisor: {}", s.supervisor.final_state);
+    println!("supervisor: {}", s.supervisor.state_name());
     warn_chatter(s);
     println!("files in {}", dir.display());
 }

@@ -23,14 +23,21 @@ pub use rbf::{INPUTS, NetworkInput, RbfNetwork};
 use thiserror::Error;
 
 /// Which control law [`Controller::step`] applies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
 pub enum ControlLaw {
-    /// The bounded assist-as-needed law, eq. (10).
+    /// The bounded assist-as-needed law, eq. (10) (the default).
+    #[default]
     Aan,
     /// The PD-type law, eq. (23) (the paper's `K_d r_dot` read as `K_d r`, docs/scenarios.md section 4).
     Pd,
+}
+
+impl core::fmt::Display for ControlLaw {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 impl ControlLaw {
@@ -42,7 +49,7 @@ impl ControlLaw {
         }
     }
 
-    /// The law named `name` (as [`ControlLaw::name`] writes it).
+    /// The law named `name` (as [`ControlLaw::name`] writes it; also its `Display`).
     pub fn from_name(name: &str) -> Option<Self> {
         [Self::Aan, Self::Pd].into_iter().find(|l| l.name() == name)
     }

@@ -105,12 +105,24 @@ proptest! {
     }
 }
 
+/// Remark 5 for Table 1 (docs/model.md: 576 N, 576 N, 378 N m): K_p + K_d + W_max
+/// |sigma|_max, where the bias input z_1 = 1 caps neuron i at exp(-(1 - mu_i)^2 / (2 p)),
+/// p = 50, mu_i = -7 + 1.75 (i - 1); the norm of those nine caps is 2.5096.
 #[test]
 fn bound_for_paper_gains() {
     let c = Controller::new(ControllerConfig::paper()).unwrap();
     let b = c.command_bound().unwrap();
-    // Kp + Kd + 150 |sigma_max|; the bound must exceed the gains alone and stay finite
-    assert!(b.x > 200.0 && b.x.is_finite());
+    let sigma_max = (0..9)
+        .map(|i| {
+            let mu = -7.0 + 1.75 * i as f64;
+            (-(1.0 - mu) * (1.0 - mu) / 100.0).exp().powi(2)
+        })
+        .sum::<f64>()
+        .sqrt();
+    let nn = 150.0 * sigma_max;
+    let want = Wrench::new(50.0 + 150.0 + nn, 50.0 + 150.0 + nn, 0.2 + 1.0 + nn);
+    assert!((b - want).amax() < 1e-9, "{b} vs {want}");
+    assert_eq!(b.map(f64::round), Wrench::new(576.0, 576.0, 378.0));
     let mut pd = ControllerConfig::paper();
     pd.law = ControlLaw::Pd;
     assert!(Controller::new(pd).unwrap().command_bound().is_none());

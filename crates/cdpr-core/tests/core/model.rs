@@ -130,7 +130,12 @@ proptest! {
         }
     }
 
-    /// For 6 cables the QP result is exact and bounded whenever it succeeds.
+    /// For 6 cables the QP finds the least-norm bounded tensions: checked against an
+    /// independent solver, the enumeration of every active set (each cable at tau_min, at
+    /// tau_max or free: 3^6 partitions; the optimum has one of them, and given it the free
+    /// tensions are the least-norm solution of the remaining equations). Where the QP
+    /// reports infeasible, or stops without converging (seen here only on programmes the
+    /// enumeration proves infeasible: the dual diverges slowly), no partition is feasible.
     #[test]
     fn six_cable_qp_is_exact(cables in prop::array::uniform6(cable()), q in pose(), fy in 0.0..80.0f64) {
         let mut base = CableRobot::paper();
@@ -140,11 +145,66 @@ proptest! {
             tension_min: 5.0, tension_max: 400.0 };
         let Ok(kin) = robot.kinematics(&q) else { return Ok(()) };
         let w = Wrench::new(0.0, fy, 0.0);
-        if let Ok(sol) = distribute(&kin, &(-w), 5.0, 400.0, TensionMethod::Bounded) {
-            prop_assert!(sol.tensions.iter().all(|&t| (5.0..=400.0).contains(&t)));
-            prop_assert!((kin.cable_wrench(&sol.tensions) - w).norm() < 1e-8);
+        let best = enumerate_least_norm(&kin.jacobian.transpose(), &(-w), 5.0, 400.0);
+        match distribute(&kin, &(-w), 5.0, 400.0, TensionMethod::Bounded) {
+            Ok(sol) => {
+                prop_assert!(sol.tensions.iter().all(|&t| (5.0..=400.0).contains(&t)));
+                prop_assert!((kin.cable_wrench(&sol.tensions) - w).norm() < 1e-8);
+                let best = best.expect("the enumeration finds the QP's solution feasible");
+                prop_assert!((sol.tensions - best).amax() < 1e-6, "QP {} vs enumeration {}", sol.tensions, best);
+            }
+            Err(cdpr_core::tension::TensionError::Infeasible { .. }) => {
+                prop_assert!(best.is_none(), "infeasible, but the enumeration found {:?}", best);
+            }
+            // a singular pose; the enumeration has nothing to compare
+            Err(cdpr_core::tension::TensionError::Singular { .. }) => {}
+            Err(cdpr_core::tension::TensionError::NotConverged { .. }) => {
+                prop_assert!(best.is_none(), "did not converge, but the enumeration found {:?}", best);
+            }
+            Err(e) => prop_assert!(false, "unexpected {e}"),
         }
     }
+}
+
+/// The least-norm tensions of `a t = b`, `lo <= t <= hi`, by enumerating which cables sit at
+/// a bound: an independent check of the QP (3^N partitions, fine for N = 6).
+fn enumerate_least_norm<const N: usize>(
+    a: &nalgebra::SMatrix<f64, 3, N>,
+    b: &Wrench,
+    lo: f64,
+    hi: f64,
+) -> Option<Tensions<N>> {
+    let mut best: Option<Tensions<N>> = None;
+    for code in 0..3usize.pow(N as u32) {
+        // digit k of `code` in base 3: 0 free, 1 at lo, 2 at hi
+        let state: [usize; N] = core::array::from_fn(|k| code / 3usize.pow(k as u32) % 3);
+        let mut t = Tensions::<N>::zeros();
+        let mut rhs = *b;
+        let free: Vec<usize> = (0..N).filter(|&k| state[k] == 0).collect();
+        for k in 0..N {
+            if state[k] != 0 {
+                t[k] = if state[k] == 1 { lo } else { hi };
+                rhs -= a.column(k) * t[k];
+            }
+        }
+        if !free.is_empty() {
+            let af = nalgebra::DMatrix::from_fn(3, free.len(), |r, c| a[(r, free[c])]);
+            // least-norm solution of af x = rhs via the pseudo-inverse
+            let Ok(x) = af.clone().pseudo_inverse(1e-12) else {
+                continue;
+            };
+            let x = x * nalgebra::DVector::from_column_slice(rhs.as_slice());
+            for (c, &k) in free.iter().enumerate() {
+                t[k] = x[c];
+            }
+        }
+        let feasible = (a * t - b).norm() < 1e-7 * (1.0 + b.norm())
+            && t.iter().all(|&v| v >= lo - 1e-9 && v <= hi + 1e-9);
+        if feasible && best.is_none_or(|bt| t.norm() < bt.norm()) {
+            best = Some(t);
+        }
+    }
+    best
 }
 
 #[test]

@@ -54,17 +54,30 @@ fn closure_map_agrees_with_brute_force() {
 }
 
 /// The built-in gait lies inside the wrench-closure workspace with a positive margin, and the
-/// margin reported is the smallest along the path.
+/// margin reported from 300 samples is the smallest along the path to within 0.005: checked
+/// against 100 times finer sampling (which contains the 300 points, so it can only be lower).
 #[test]
 fn gait_is_inside_with_margin() {
     let robot = CableRobot::paper();
     let gait = Trajectory::Gait(Gait::default());
     let m = path_margins(&robot, &gait, &Wrench::new(50.0, 50.0, 0.5), 300);
     assert!(m.closure_margin.value > 0.2, "{:?}", m.closure_margin);
-    for i in 0..300 {
-        let q = gait.sample(3.0 * i as f64 / 300.0).pose;
-        assert!(cdpr_sim::workspace::closure_margin(&robot, &q) >= m.closure_margin.value - 1e-12);
-    }
+    let fine = (0..30_000)
+        .map(|i| {
+            let q = gait.sample(3.0 * i as f64 / 30_000.0).pose;
+            cdpr_sim::workspace::closure_margin(&robot, &q)
+        })
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        fine <= m.closure_margin.value + 1e-12,
+        "{fine} vs {:?}",
+        m.closure_margin
+    );
+    assert!(
+        m.closure_margin.value - fine < 0.005,
+        "{fine} vs {:?}",
+        m.closure_margin
+    );
     assert!(m.feasible_scale.value > 0.0 && m.feasible_scale.value <= 1.0);
 }
 
@@ -79,7 +92,7 @@ fn ability_sweep_shows_assist_as_needed() {
     let effort = |law: &str| -> Vec<(f64, f64)> {
         points
             .iter()
-            .filter(|p| p.law == law)
+            .filter(|p| p.law.name() == law)
             .filter_map(|p| {
                 p.result
                     .as_ref()
@@ -112,7 +125,7 @@ fn ability_sweep_shows_assist_as_needed() {
     // tracking-error check) and recorded with that reason; the sweep went on
     let failed: Vec<_> = points.iter().filter(|p| p.result.is_err()).collect();
     assert_eq!(failed.len(), 1, "{failed:?}");
-    assert_eq!((failed[0].law.as_str(), failed[0].values[0].1), ("pd", 0.0));
+    assert_eq!((failed[0].law.name(), failed[0].values[0].1), ("pd", 0.0));
     assert_eq!(
         failed[0].result.as_ref().unwrap_err(),
         "supervisor holding (tracking_error)"

@@ -120,7 +120,7 @@ fn pd_spends_more_effort_for_smaller_error() {
 #[test]
 fn paper_scenarios_run_without_a_trip() {
     for s in runs() {
-        assert_eq!(s.supervisor.final_state, "running", "{}", s.scenario);
+        assert_eq!(s.supervisor.state_name(), "running", "{}", s.scenario);
         assert!(s.supervisor.tripped_at_s.is_none());
         assert_eq!(s.supervisor.rate_limited_samples, 0, "{}", s.scenario);
     }

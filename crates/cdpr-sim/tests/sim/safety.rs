@@ -62,7 +62,11 @@ fn cable_break_on_the_paper_robot_is_caught_and_reported_as_a_fall() {
     for cable in 1..=4 {
         let (r, obs) = break_cable(&base, cable);
         let sup = &r.supervisor;
-        assert_eq!(sup.reason.as_deref(), Some("cable_lost"), "cable {cable}");
+        assert_eq!(
+            sup.reason.map(|r| r.name()),
+            Some("cable_lost"),
+            "cable {cable}"
+        );
         assert_eq!(sup.failed_cables, vec![cable], "cable {cable}");
         let t = sup.tripped_at_s.unwrap();
         assert!((1.5..=1.502).contains(&t), "cable {cable}: tripped at {t}");
@@ -88,7 +92,7 @@ fn six_cable_robot_survives_each_cable_break() {
     for cable in 1..=6 {
         let (r, obs) = break_cable(&base, cable);
         let sup = &r.supervisor;
-        assert_eq!(sup.final_state, "degraded", "cable {cable}: {sup:?}");
+        assert_eq!(sup.state_name(), "degraded", "cable {cable}: {sup:?}");
         assert_eq!(sup.failed_cables, vec![cable]);
         let drift = sup.drift_after_trip_m.unwrap();
         assert!(drift <= 0.05, "cable {cable}: drift {drift}");
@@ -104,7 +108,7 @@ fn six_cable_defaults_to_the_bounded_method_and_refuses_paper() {
     s.cycles = 3;
     let r = run(&s, &RunOptions::default(), &mut ()).unwrap();
     assert!(r.complete);
-    assert_eq!(r.supervisor.final_state, "running");
+    assert_eq!(r.supervisor.state_name(), "running");
     assert_eq!(r.cables, 6);
     let margin = r
         .cycles
@@ -171,6 +175,7 @@ fn trip_reason(s: &Scenario) -> Option<String> {
         .unwrap()
         .supervisor
         .reason
+        .map(|r| r.name().to_string())
 }
 
 /// Each fault trips its check; the nominal run trips none (see paper.rs).
@@ -253,7 +258,7 @@ fn small_uncertainty_is_tracked_without_a_trip() {
         s.faults.mass_scale = 1.2;
     });
     let r = run(&s, &RunOptions::default(), &mut ()).unwrap();
-    assert_eq!(r.supervisor.final_state, "running");
+    assert_eq!(r.supervisor.state_name(), "running");
     assert!(r.last_cycle().unwrap().rms_position_error_m < 0.06);
 }
 
