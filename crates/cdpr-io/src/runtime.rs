@@ -228,20 +228,51 @@ pub fn mode_code(state: SupervisorState) -> u8 {
     }
 }
 
-/// Runs a session until it ends. `first` is the robot's first measurement (from
-/// [`crate::link::UdpLink::wait_for_robot`]); its robot time is the session's zero.
-#[allow(clippy::too_many_arguments)]
+/// What a session runs: the control loop, the robot link, how the pose is sensed, the
+/// runtime's settings and the robot's first measurement (from
+/// [`crate::link::UdpLink::wait_for_robot`]; its robot time is the session's zero).
+pub struct Session<const N: usize, L> {
+    /// The very control period a simulation runs.
+    pub control: ControlLoop<N>,
+    /// The robot.
+    pub link: L,
+    /// Pose from the robot or estimated from cable lengths.
+    pub sensing: Sensing<N>,
+    /// Period, clock, watchdog.
+    pub config: RuntimeConfig,
+    /// The first measurement.
+    pub first: MeasurementPacket,
+}
+
+/// How the control thread talks to the rest of the process, without locks: records out,
+/// operator commands in, and a stop flag.
+pub struct Channels<'a, const N: usize> {
+    /// Every period's record, for the logging thread.
+    pub records: &'a mut rtrb::Producer<PeriodRecord<N>>,
+    /// Operator commands (hold, resume, stop).
+    pub operator: &'a mut rtrb::Consumer<Operator>,
+    /// Set to end the session (Ctrl-C).
+    pub stop: &'a AtomicBool,
+}
+
+/// Runs a session until it ends, following `reference`.
 pub fn run<const N: usize, L: RobotLink, R: Reference>(
-    mut control: ControlLoop<N>,
-    mut link: L,
+    session: Session<N, L>,
     reference: &R,
-    mut sensing: Sensing<N>,
-    config: RuntimeConfig,
-    first: MeasurementPacket,
-    records: &mut rtrb::Producer<PeriodRecord<N>>,
-    operator: &mut rtrb::Consumer<Operator>,
-    stop: &AtomicBool,
+    channels: Channels<'_, N>,
 ) -> Result<Outcome<N>, IoError> {
+    let Session {
+        mut control,
+        mut link,
+        mut sensing,
+        config,
+        first,
+    } = session;
+    let Channels {
+        records,
+        operator,
+        stop,
+    } = channels;
     let dt = config.dt;
     let period_ns = (dt * 1e9).round() as u64;
     let t0_ns = first.robot_time_ns;

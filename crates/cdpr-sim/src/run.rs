@@ -264,7 +264,8 @@ pub fn initial_weights(
     weights::load(&scenario.path(spec), neurons)
 }
 
-/// Checks that the desired trajectory stays wrench-closure for `robot`, sampled every `dt`
+/// Checks that the desired trajectory stays wrench-closure for `robot`, at `period / dt`
+/// evenly spaced times (16 to 200 000 of them)
 /// over one cycle; names the first time and pose that does not.
 pub fn check_trajectory<const N: usize>(
     robot: &CableRobot<N>,

@@ -423,7 +423,8 @@ impl Trajectory {
         }
     }
 
-    /// Writes one cycle sampled every `dt` as CSV `t,x,y,phi` (the format it reads).
+    /// Writes one cycle as CSV `t,x,y,phi` (the format it reads): `samples + 1` rows, from
+    /// t = 0 to t = T inclusive, the last repeating the first.
     pub fn to_csv(&self, samples: usize) -> String {
         let mut out = String::from("t,x,y,phi\n");
         for i in 0..=samples {

@@ -15,7 +15,8 @@ use cdpr_io::protocol::{
     COMMAND_END, FLAG_LENGTHS, FLAG_POSE, FLAG_TENSIONS, MeasurementPacket, STATUS_END,
 };
 use cdpr_io::runtime::{
-    ClockMode, Ending, Operator, Outcome, PeriodRecord, Reference, RuntimeConfig, Sensing, run,
+    Channels, ClockMode, Ending, Operator, Outcome, PeriodRecord, Reference, RuntimeConfig,
+    Sensing, Session, run,
 };
 use cdpr_sim::metrics::{CycleAccumulator, CycleMetrics, MetricSample};
 use cdpr_sim::rng::Rng;
@@ -331,15 +332,19 @@ fn serve_n<const N: usize>(
             };
             let _ = hello_tx.send(first.flags);
             let outcome = run(
-                control,
-                link,
+                Session {
+                    control,
+                    link,
+                    sensing,
+                    config,
+                    first,
+                },
                 &reference,
-                sensing,
-                config,
-                first,
-                &mut records_tx,
-                &mut operator_rx,
-                thread_stop,
+                Channels {
+                    records: &mut records_tx,
+                    operator: &mut operator_rx,
+                    stop: thread_stop,
+                },
             );
             (outcome, status)
         })
