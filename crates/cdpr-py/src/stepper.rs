@@ -4,7 +4,7 @@
 use crate::scenario::{Scenario, resolve};
 use crate::{Kind, error, sim_error};
 use cdpr_core::math::{Real, Wrench};
-use cdpr_sim::run::{build, preflight, robot_file};
+use cdpr_sim::run::{Resolved, build, preflight};
 use cdpr_sim::simulation::Simulation;
 use cdpr_sim::{SimError, with_cables};
 use pyo3::prelude::*;
@@ -87,12 +87,12 @@ impl Stepper {
                 .collect(),
             None => resolve(&s).map_err(sim_error)?,
         };
-        let file = robot_file(&s).map_err(sim_error)?;
+        let resolved = Resolved::load(&s, Some(w)).map_err(sim_error)?;
         let dt = s.simulation.dt;
-        let sim: Box<dyn Steps> = with_cables!(file.cables.len(), N => {
-            file.build::<N>()
+        let sim: Box<dyn Steps> = with_cables!(resolved.robot.cables.len(), N => {
+            resolved.robot.build::<N>()
                 .map_err(cdpr_sim::SimError::from)
-                .and_then(|robot| build::<N>(&s, &robot, Some(&w)))
+                .and_then(|robot| build::<N>(&resolved, &robot))
                 .map(|sim| Box::new((sim, dt)) as Box<dyn Steps>)
         })
         .map_err(sim_error)?;

@@ -9,7 +9,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 fn simulation(s: &Scenario) -> Simulation<4> {
-    cdpr_sim::run::build(s, &CableRobot::paper(), None).unwrap()
+    let resolved = cdpr_sim::run::Resolved::load(s, None).unwrap();
+    cdpr_sim::run::build(&resolved, &CableRobot::paper()).unwrap()
 }
 
 fn gait_cycle(c: &mut Criterion) {

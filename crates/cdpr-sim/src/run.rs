@@ -8,6 +8,7 @@ use crate::plant::PlantState;
 use crate::robot_file::{RobotFile, RobotFileExt};
 use crate::scenario::Scenario;
 use crate::simulation::{Simulation, SimulationParts};
+use crate::subject::Subject;
 use crate::trajectory::Trajectory;
 use crate::{SimError, weights, with_cables};
 use cdpr_core::control_loop::{ControlLoop, LoopConfig};
@@ -310,39 +311,90 @@ pub fn preflight(scenario: &Scenario) -> Result<(), SimError> {
     })
 }
 
-/// Runs a scenario. Errors before the first step (bad configuration, trajectory outside the
-/// workspace, unreadable files) are `Err`; a failure midway is a summary with
-/// `complete = false` and the reason, keeping the cycles run so far.
+/// Runs a scenario: [`Resolved::load`], [`build`], then the loop. Errors before the first
+/// step (bad configuration, trajectory outside the workspace, unreadable files) are `Err`;
+/// a failure midway is a summary with `complete = false` and the reason, keeping the cycles
+/// run so far.
 pub fn run(
     scenario: &Scenario,
     options: &RunOptions,
     observer: &mut dyn Observer,
 ) -> Result<RunSummary, SimError> {
-    scenario.validate()?;
-    let file = robot_file(scenario)?;
-    with_cables!(file.cables.len(), N => run_with::<N>(scenario, &file.build::<N>()?, options, observer))
+    let resolved = Resolved::load(scenario, options.initial_weights.clone())?;
+    run_resolved(&resolved, options.cycles, observer)
 }
 
-/// The control loop of `scenario` on `nominal` (the robot of its file): its controller
-/// from `initial` weights (the scenario's own when `None`), its supervisor and distribution
-/// method, on the model the controller believes in (the nominal robot with the scenario's
-/// model errors). What `simulate` and `serve` both run.
+/// Runs a loaded scenario for `cycles` (the scenario's own when `None`): [`build`], then
+/// the loop. No file is read.
+pub fn run_resolved(
+    resolved: &Resolved,
+    cycles: Option<u32>,
+    observer: &mut dyn Observer,
+) -> Result<RunSummary, SimError> {
+    with_cables!(resolved.robot.cables.len(), N => {
+        let nominal = resolved.robot.build::<N>()?;
+        run_with::<N>(resolved, &nominal, cycles, observer)
+    })
+}
+
+/// Stage one of a run, **load**: everything a run needs from outside the program, read and
+/// checked once, as numbers: the scenario (validated), its robot, the desired trajectory
+/// (a CSV gait read), the subject (a recording read) and the initial weights (a file read,
+/// or `scenario:NAME` run). Every file a run reads is read here and nowhere else; building
+/// and running from it do no I/O.
+#[derive(Clone, Debug)]
+pub struct Resolved {
+    /// The scenario as given.
+    pub scenario: Scenario,
+    /// Its robot (the robot file's, or the paper's).
+    pub robot: RobotFile,
+    /// The desired trajectory.
+    pub trajectory: Trajectory,
+    /// The subject model.
+    pub subject: Subject,
+    /// `W` at the start.
+    pub initial_weights: Vec<Wrench>,
+}
+
+impl Resolved {
+    /// Loads `scenario`, with `initial_weights` instead of its own when given (a batch
+    /// resolves `scenario:NAME` once and passes the weights to every run).
+    pub fn load(
+        scenario: &Scenario,
+        initial_weights: Option<Vec<Wrench>>,
+    ) -> Result<Self, SimError> {
+        scenario.validate()?;
+        let robot = robot_file(scenario)?;
+        let trajectory = scenario.trajectory()?;
+        let subject = scenario.subject(trajectory.period())?;
+        let initial_weights = match initial_weights {
+            Some(w) => w,
+            None => self::initial_weights(scenario, scenario.controller.neurons(), 0)?,
+        };
+        Ok(Self {
+            scenario: scenario.clone(),
+            robot,
+            trajectory,
+            subject,
+            initial_weights,
+        })
+    }
+}
+
+/// The control loop of a loaded scenario on `nominal` (the robot of its file): its
+/// controller from the initial weights, its supervisor and distribution method, on the model
+/// the controller believes in (the nominal robot with the scenario's model errors). What
+/// `simulate` and `serve` both run. No I/O.
 pub fn control_loop<const N: usize>(
-    scenario: &Scenario,
+    resolved: &Resolved,
     nominal: &CableRobot<N>,
-    initial: Option<&[Wrench]>,
 ) -> Result<ControlLoop<N>, SimError> {
+    let scenario = &resolved.scenario;
     let method = scenario.simulation.method(N)?;
-    let config = scenario.controller.config();
-    let neurons = config.neurons();
-    let w0 = match initial {
-        Some(w) => w.to_vec(),
-        None => initial_weights(scenario, neurons, 0)?,
-    };
-    let mut controller = Controller::new(config)?;
+    let mut controller = Controller::new(scenario.controller.config())?;
     controller
         .restore(&ControllerState {
-            weights: w0,
+            weights: resolved.initial_weights.clone(),
             previous_error_rate: None,
             filtered_error_accel: Default::default(),
         })
@@ -360,66 +412,66 @@ pub fn control_loop<const N: usize>(
     })
 }
 
-/// The emulated robot of `scenario` on `nominal`: the true plant with the scenario's
-/// faults and subject, starting on the trajectory; and the trajectory (the subject follows it).
+/// The emulated robot of a loaded scenario on `nominal`: the true plant with the scenario's
+/// faults and subject, starting on the trajectory (which the subject follows). No I/O.
 pub fn emulator<const N: usize>(
-    scenario: &Scenario,
+    resolved: &Resolved,
     nominal: &CableRobot<N>,
-) -> Result<(Emulator<N>, Trajectory), SimError> {
+) -> Result<Emulator<N>, SimError> {
+    let scenario = &resolved.scenario;
     scenario.faults.validate_for(N)?;
-    let trajectory = scenario.trajectory()?;
     let s = &scenario.simulation;
-    check_trajectory(nominal, &trajectory, s.dt)?;
-    let d0 = trajectory.sample(0.0);
+    check_trajectory(nominal, &resolved.trajectory, s.dt)?;
+    let d0 = resolved.trajectory.sample(0.0);
     let initial = PlantState {
         pose: d0.pose,
         velocity: d0.velocity,
     };
-    let robot = Emulator::new(
+    Ok(Emulator::new(
         scenario.faults.plant(nominal),
-        scenario.subject(trajectory.period())?,
+        resolved.subject.clone(),
         FaultInjector::new(&scenario.faults),
         s.dt,
         s.rk4_substeps,
         initial,
-    );
-    Ok((robot, trajectory))
+    ))
 }
 
-/// Builds the simulation of `scenario` on `nominal` (the robot of its file), starting from
-/// `initial` weights (the scenario's own when `None`): the control loop around the emulated
-/// robot. No run, no output.
+/// Stage two, **build**: the simulation of a loaded scenario on `nominal` (the robot of
+/// its file), the control loop around the emulated robot. No run, no I/O.
 pub fn build<const N: usize>(
-    scenario: &Scenario,
+    resolved: &Resolved,
     nominal: &CableRobot<N>,
-    initial: Option<&[Wrench]>,
 ) -> Result<Simulation<N>, SimError> {
-    let (robot, trajectory) = emulator(scenario, nominal)?;
-    let control = control_loop(scenario, nominal, initial)?;
+    let robot = emulator(resolved, nominal)?;
+    let control = control_loop(resolved, nominal)?;
+    let scenario = &resolved.scenario;
     Ok(Simulation::new(SimulationParts {
         robot,
         control,
-        trajectory,
+        trajectory: resolved.trajectory.clone(),
         dt: scenario.simulation.dt,
         tension_sensing: scenario.supervisor.tension_sensing,
         start: true,
     }))
 }
 
+/// Stage three, **run**: the loop, the metrics, the observer.
 fn run_with<const N: usize>(
-    scenario: &Scenario,
+    resolved: &Resolved,
     nominal: &CableRobot<N>,
-    options: &RunOptions,
+    cycles: Option<u32>,
     observer: &mut dyn Observer,
 ) -> Result<RunSummary, SimError> {
-    let cycles = options.cycles.unwrap_or(scenario.cycles);
+    let scenario = &resolved.scenario;
+    let cycles = cycles.unwrap_or(scenario.cycles);
     if cycles == 0 {
         return Err(SimError::Config {
             field: "cycles".into(),
             message: "0 is invalid: expected at least 1 gait cycle".into(),
         });
     }
-    let mut sim = build(scenario, nominal, options.initial_weights.as_deref())?;
+    let mut sim = build(resolved, nominal)?;
     let s = &scenario.simulation;
     let period = sim.trajectory_period();
     let steps = cycles as Real * period / s.dt;

@@ -20,7 +20,7 @@ use cdpr_io::runtime::{
 };
 use cdpr_sim::metrics::{CycleAccumulator, CycleMetrics, MetricSample};
 use cdpr_sim::rng::Rng;
-use cdpr_sim::run::{control_loop, emulator, preflight, robot_file};
+use cdpr_sim::run::{Resolved, control_loop, emulator, preflight};
 use cdpr_sim::trajectory::Trajectory;
 use cdpr_sim::{Scenario, with_cables};
 use clap::{Args, ValueEnum};
@@ -142,19 +142,21 @@ pub fn plant(args: PlantArgs) -> Result<()> {
     }
     let mut scenario = scenario;
     scenario.faults.seed = args.seed;
-    let file = robot_file(&scenario)?;
-    let n = file.cables.len();
-    with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(file.build::<N>()?).map(|robot| plant_n::<N>(&scenario, &robot, cycles, &args, listen)))?
+    let resolved = Resolved::load(&scenario, None)?;
+    let n = resolved.robot.cables.len();
+    with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(resolved.robot.build::<N>()?).map(|robot| plant_n::<N>(&resolved, &robot, cycles, &args, listen)))?
 }
 
 fn plant_n<const N: usize>(
-    scenario: &Scenario,
+    resolved: &Resolved,
     nominal: &cdpr_core::robot::CableRobot<N>,
     cycles: u32,
     args: &PlantArgs,
     listen: SocketAddr,
 ) -> Result<()> {
-    let (mut robot, trajectory) = emulator(scenario, nominal)?;
+    let scenario = &resolved.scenario;
+    let trajectory = &resolved.trajectory;
+    let mut robot = emulator(resolved, nominal)?;
     let dt = scenario.simulation.dt;
     let total = (cycles as Real * trajectory.period() / dt).round() as u64;
     let mut link = UdpRobot::bind(listen)?;
@@ -277,22 +279,22 @@ pub fn serve(args: ServeArgs) -> Result<i32> {
     }
     // the link's watchdog replaces the simulator's
     scenario.supervisor.watchdog_periods = scenario.link.watchdog_periods;
-    let file = robot_file(&scenario)?;
-    let n = file.cables.len();
-    with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(file.build::<N>()?).map(|robot| serve_n::<N>(&scenario, &robot, cycles, &args, robot_addr)))?
+    let resolved = Resolved::load(&scenario, None)?;
+    let n = resolved.robot.cables.len();
+    with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(resolved.robot.build::<N>()?).map(|robot| serve_n::<N>(&resolved, &robot, cycles, &args, robot_addr)))?
 }
 
 fn serve_n<const N: usize>(
-    scenario: &Scenario,
+    resolved: &Resolved,
     nominal: &cdpr_core::robot::CableRobot<N>,
     cycles: u32,
     args: &ServeArgs,
     robot_addr: SocketAddr,
 ) -> Result<i32> {
-    let neurons = scenario.controller.config().neurons();
-    let w0 = cdpr_sim::run::initial_weights(scenario, neurons, 0)?;
-    let control: ControlLoop<N> = control_loop(scenario, nominal, Some(&w0))?;
-    let trajectory = scenario.trajectory()?;
+    let scenario = &resolved.scenario;
+    let w0 = resolved.initial_weights.clone();
+    let control: ControlLoop<N> = control_loop(resolved, nominal)?;
+    let trajectory = resolved.trajectory.clone();
     let period = trajectory.period();
     let dt = scenario.simulation.dt;
     let started = Started::now();

@@ -110,7 +110,8 @@ fn full_loop_allocates_nothing_after_warm_up() {
     let mut scenario = cdpr_sim::Scenario::builtin("sim1").unwrap();
     scenario.faults.noise_position = 1e-4;
     scenario.faults.delay_samples = 3;
-    let mut sim = cdpr_sim::run::build(&scenario, &CableRobot::paper(), None).unwrap();
+    let resolved = cdpr_sim::run::Resolved::load(&scenario, None).unwrap();
+    let mut sim = cdpr_sim::run::build(&resolved, &CableRobot::paper()).unwrap();
     for _ in 0..100 {
         sim.step().unwrap();
     }
