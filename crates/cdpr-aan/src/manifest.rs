@@ -17,8 +17,10 @@ use std::time::{Instant, SystemTime};
 /// Version of `manifest.json` itself.
 pub const MANIFEST_FORMAT: u32 = 1;
 
-/// Version of `summary.json` of a run (2: v0.2, with the supervisor's drift and hold).
-pub const SUMMARY_FORMAT: u32 = 2;
+/// Version of `summary.json` of a run (2: the supervisor's drift and hold; 3: per-axis
+/// errors, the effort split, tension rates and chatter per cycle, `convergence` and
+/// `chatter` per run; every key of 2 is kept with its meaning).
+pub const SUMMARY_FORMAT: u32 = 3;
 
 /// When and how a command started, for its manifests.
 #[derive(Clone, Debug)]
