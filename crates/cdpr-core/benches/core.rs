@@ -71,7 +71,7 @@ fn redundant(c: &mut Criterion) {
         .collect();
     let kin6: Vec<Kinematics<6>> = poses.iter().map(|q| six().kinematics(q).unwrap()).collect();
     let mut k = 0usize;
-    let mut warm = Wrench::repeat(f64::NAN);
+    let mut warm = cdpr_core::tension::WarmStart::default();
     c.bench_function("tension_distribution_bounded_n6", |b| {
         b.iter(|| {
             k = (k + 1) % 100;

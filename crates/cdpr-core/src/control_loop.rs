@@ -51,7 +51,9 @@ use crate::controller::{
 use crate::math::{Real, Tensions, Wrench};
 use crate::robot::{CableRobot, Kinematics};
 use crate::supervisor::{Checked, FaultReason, Supervisor, SupervisorConfig, SupervisorState};
-use crate::tension::{TensionError, TensionMethod, TensionSolution, distribute_excluding};
+use crate::tension::{
+    TensionError, TensionMethod, TensionSolution, WarmStart, distribute_excluding,
+};
 use thiserror::Error;
 
 /// How the loop distributes and whether it is supervised.
@@ -224,7 +226,7 @@ pub struct ControlLoop<const N: usize> {
     supervisor: Option<Supervisor<N>>,
     method: TensionMethod,
     last_command: Option<Tensions<N>>,
-    warm: Wrench,
+    warm: WarmStart,
     assist: Wrench,
     assist_bound: Option<Wrench>,
 }
@@ -251,7 +253,7 @@ impl<const N: usize> ControlLoop<N> {
             supervisor,
             method: config.method,
             last_command: None,
-            warm: Wrench::repeat(Real::NAN),
+            warm: WarmStart::default(),
             assist: Wrench::zeros(),
             assist_bound: None,
         })
@@ -367,7 +369,7 @@ impl<const N: usize> ControlLoop<N> {
             *mine = saved.clone();
         }
         self.last_command = state.last_command;
-        self.warm = Wrench::repeat(Real::NAN);
+        self.warm.reset();
         Ok(())
     }
 

@@ -46,7 +46,7 @@ use crate::closure::{CableSet, TensionFactor};
 use crate::controller::Measurement;
 use crate::math::{Pose, Real, Tensions, Twist, Vector3, Wrench};
 use crate::robot::{CableRobot, Kinematics};
-use crate::tension::{TensionMethod, distribute_excluding};
+use crate::tension::{TensionMethod, WarmStart, distribute_excluding};
 
 /// Limits of the supervisor (SI units).
 #[derive(Clone, Debug, PartialEq)]
@@ -350,7 +350,7 @@ pub struct Supervisor<const N: usize> {
     hold_integral: Vector3,
     failed: CableSet,
     factor: TensionFactor,
-    hold_warm: Wrench,
+    hold_warm: WarmStart,
     log: [Option<Transition>; MAX_TRANSITIONS],
     log_len: usize,
 }
@@ -375,7 +375,7 @@ impl<const N: usize> Supervisor<N> {
             hold_integral: Vector3::zeros(),
             failed: CableSet::EMPTY,
             factor: TensionFactor::new(),
-            hold_warm: Wrench::repeat(Real::NAN),
+            hold_warm: WarmStart::default(),
             log: [None; MAX_TRANSITIONS],
             log_len: 0,
         })
@@ -485,7 +485,7 @@ impl<const N: usize> Supervisor<N> {
         self.hold_feasible = true;
         self.hold_integral = Vector3::zeros();
         self.failed = CableSet::EMPTY;
-        self.hold_warm = Wrench::repeat(Real::NAN);
+        self.hold_warm.reset();
         self.log = [None; MAX_TRANSITIONS];
         self.log_len = 0;
     }

@@ -286,7 +286,7 @@ pub fn distribute_excluding<const N: usize>(
     tension_max: Real,
     method: TensionMethod,
     failed: CableSet,
-    warm: Option<&mut Wrench>,
+    warm: Option<&mut WarmStart>,
 ) -> Result<TensionSolution<N>, TensionError> {
     if !tau0.iter().all(|v| v.is_finite()) {
         return Err(TensionError::NonFiniteWrench);
@@ -448,23 +448,44 @@ pub fn least_norm_tensions<const N: usize>(
     lo: &Tensions<N>,
     hi: &Tensions<N>,
 ) -> Result<Tensions<N>, TensionError> {
-    let mut lambda = Wrench::repeat(Real::NAN);
-    least_norm_tensions_warm(a, b, lo, hi, &mut lambda)
+    least_norm_tensions_warm(a, b, lo, hi, &mut WarmStart::default())
 }
+
+/// The dual multipliers of an earlier least-norm solve, to start the next one from (1-3
+/// Newton steps instead of 3-15 when the pose moved little). Starts cold; a failed solve
+/// makes it cold again.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct WarmStart(Option<Wrench>);
+
+impl WarmStart {
+    /// Forgets the multipliers: the next solve starts from the unconstrained least norm.
+    pub fn reset(&mut self) {
+        self.0 = None;
+    }
+}
+
+/// Relative residual `|A tau - b| / (1 + |b|)` at which [`least_norm_tensions`] stops: the
+/// active set is exact once found, so the residual reaches round-off (about 1e-14 for the
+/// paper's robot); 1e-11 leaves three orders of magnitude for ill-conditioned poses.
+pub const QP_RESIDUAL_TOLERANCE: Real = 1e-11;
+
+/// Largest dual multiplier norm, relative to `1 + min(tau_max, 1e6)`, before the dual counts
+/// as unbounded (the programme infeasible): feasible programmes of this robot stay below
+/// 1e3 times it, diverging ones pass 1e12 within tens of steps.
+pub const QP_DIVERGENCE: Real = 1e12;
 
 /// Most semismooth Newton iterations of [`least_norm_tensions`] before it reports
 /// [`TensionError::NotConverged`]. A cold solve takes 3-15, a warm one 1-3.
 pub const QP_MAX_ITERATIONS: usize = 500;
 
-/// [`least_norm_tensions`] starting from the dual multipliers `lambda` (a previous call's,
-/// updated in place on success; NaN entries mean "no warm start": the unconstrained
-/// least-norm multipliers are used).
+/// [`least_norm_tensions`] starting from `warm` (a previous call's multipliers, updated in
+/// place on success; cold: the unconstrained least-norm multipliers).
 pub fn least_norm_tensions_warm<const N: usize>(
     a: &StructureMatrix<N>,
     b: &Wrench,
     lo: &Tensions<N>,
     hi: &Tensions<N>,
-    warm: &mut Wrench,
+    warm: &mut WarmStart,
 ) -> Result<Tensions<N>, TensionError> {
     let min = lo.min();
     let max = hi.max();
@@ -473,13 +494,12 @@ pub fn least_norm_tensions_warm<const N: usize>(
         pose: [Real::NAN; 3],
     };
     let inv = inverse_gram(&gram).ok_or_else(singular)?;
-    let mut lambda = if warm.iter().all(|v| v.is_finite()) {
-        *warm
-    } else {
-        inv * b
+    let mut lambda = match warm.0 {
+        Some(w) if w.iter().all(|v| v.is_finite()) => w,
+        _ => inv * b,
     };
     let scale = gram.trace();
-    let tol = 1e-11 * (1.0 + b.norm());
+    let tol = QP_RESIDUAL_TOLERANCE * (1.0 + b.norm());
     let eval = |lambda: &Wrench| {
         let v = a.transpose() * lambda;
         let tau = v.zip_zip_map(lo, hi, |v, l, h| v.max(l).min(h));
@@ -494,7 +514,7 @@ pub fn least_norm_tensions_warm<const N: usize>(
     for _ in 0..QP_MAX_ITERATIONS {
         let residual = b - a * tau;
         if residual.norm() <= tol + 1e-13 * scale.sqrt() * tau.norm() {
-            *warm = lambda;
+            warm.0 = Some(lambda);
             return Ok(tau);
         }
         let mut h = Matrix3::zeros();
@@ -522,14 +542,17 @@ pub fn least_norm_tensions_warm<const N: usize>(
             }
             mu *= 10.0;
         }
-        if !accepted || !(lambda.norm() < 1e12 * (1.0 + max.abs().min(1e6))) || !g.is_finite() {
+        if !accepted
+            || !(lambda.norm() < QP_DIVERGENCE * (1.0 + max.abs().min(1e6)))
+            || !g.is_finite()
+        {
             // the dual is unbounded (diverging multipliers) or has no ascent left: the
             // programme has no feasible point
-            *warm = Wrench::repeat(Real::NAN);
+            warm.reset();
             return Err(TensionError::Infeasible { min, max });
         }
     }
-    *warm = Wrench::repeat(Real::NAN);
+    warm.reset();
     Err(TensionError::NotConverged {
         iterations: QP_MAX_ITERATIONS,
     })
