@@ -16,7 +16,7 @@
 //! least-squares solution `q_dot = (J^T J)^-1 J^T l_dot`. Allocation-free.
 
 use crate::controller::Measurement;
-use crate::math::{Matrix3, Pose, Real, Tensions, Twist, Vector2};
+use crate::math::{Lengths, Matrix3, Pose, Real, Tensions, Twist, Vector2};
 use crate::robot::CableRobot;
 use thiserror::Error;
 
@@ -104,7 +104,7 @@ impl<const N: usize> LengthEstimator<N> {
     /// period for the optional twist filter. On error the previous pose is kept.
     pub fn estimate(
         &mut self,
-        lengths: &Tensions<N>,
+        lengths: &Lengths<N>,
         rates: &Tensions<N>,
         dt: Real,
     ) -> Result<Measurement, EstimateError> {
@@ -155,7 +155,7 @@ impl<const N: usize> LengthEstimator<N> {
 
     fn solve(
         &self,
-        lengths: &Tensions<N>,
+        lengths: &Lengths<N>,
         start: Pose,
         max_iterations: u32,
     ) -> Result<Pose, EstimateError> {

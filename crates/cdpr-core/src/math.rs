@@ -26,6 +26,9 @@ pub type Wrench = nalgebra::Vector3<Real>;
 /// Cable tensions `tau`, one per cable (N).
 pub type Tensions<const N: usize> = nalgebra::SVector<Real, N>;
 
+/// Cable lengths `l` (m) or their rates `l_dot` (m/s), one per cable.
+pub type Lengths<const N: usize> = nalgebra::SVector<Real, N>;
+
 /// The cable Jacobian `J` (N x 3) of paper section 2: `l_dot = J q_dot`.
 pub type Jacobian<const N: usize> = nalgebra::SMatrix<Real, N, 3>;
 

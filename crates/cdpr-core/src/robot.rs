@@ -2,7 +2,9 @@
 //! (paper section 2, eq. (1)).
 
 use crate::ModelError;
-use crate::math::{Jacobian, Matrix3, Pose, Real, Tensions, Twist, Vector2, Wrench, rotation};
+use crate::math::{
+    Jacobian, Lengths, Matrix3, Pose, Real, Tensions, Twist, Vector2, Vector3, Wrench, rotation,
+};
 
 /// Smallest cable length (m) and anchor separation (m) the model accepts.
 pub const MIN_LENGTH: Real = 1e-9;
@@ -189,7 +191,7 @@ pub struct Kinematics<const N: usize> {
     /// The pose these were computed at.
     pub pose: Pose,
     /// Cable lengths `l_i = |B_i - A_i|` (m).
-    pub lengths: Tensions<N>,
+    pub lengths: Lengths<N>,
     /// The Jacobian, row `i = [s_ix, s_iy, (b_i' x s_i)_z] / l_i` (paper section 2).
     pub jacobian: Jacobian<N>,
 }
@@ -262,7 +264,7 @@ impl<const N: usize> CableRobot<N> {
     /// The inertia matrix `M = diag(m, m, I)` (paper eq. (1)).
     #[inline]
     pub fn mass_matrix(&self) -> Matrix3 {
-        Matrix3::from_diagonal(&Wrench::new(self.mass, self.mass, self.inertia))
+        Matrix3::from_diagonal(&Vector3::new(self.mass, self.mass, self.inertia))
     }
 
     /// The gravity term `G = [0, m g, 0]` (N) of eq. (1): the wrench gravity demands be
@@ -334,7 +336,7 @@ impl<const N: usize> CableRobot<N> {
     }
 
     /// Cable lengths only (m).
-    pub fn cable_lengths(&self, pose: &Pose) -> Tensions<N> {
+    pub fn cable_lengths(&self, pose: &Pose) -> Lengths<N> {
         let b = self.attachment_points(pose);
         Tensions::<N>::from_fn(|i, _| (b[i] - self.cables[i].anchor).norm())
     }

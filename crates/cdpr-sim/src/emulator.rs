@@ -11,7 +11,7 @@ use crate::subject::Subject;
 use cdpr_core::closure::{CableSet, TensionFactor};
 use cdpr_core::control_loop::{PeriodError, TimedMeasurement};
 use cdpr_core::controller::{DesiredState, Measurement};
-use cdpr_core::math::{Real, Tensions, Wrench};
+use cdpr_core::math::{Lengths, Real, Tensions, Wrench};
 use cdpr_core::robot::{CableRobot, Kinematics};
 
 /// Farthest the simulated body may be from the origin (m), the frame's own bound
@@ -98,7 +98,7 @@ impl<const N: usize> Emulator<N> {
     }
 
     /// What winch encoders report: the true cable lengths (m) and length rates (m/s).
-    pub fn lengths(&self) -> Result<(Tensions<N>, Tensions<N>), SimError> {
+    pub fn lengths(&self) -> Result<(Lengths<N>, Lengths<N>), SimError> {
         let kin = self
             .plant
             .kinematics(&self.state.pose)

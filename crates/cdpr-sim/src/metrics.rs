@@ -2,7 +2,7 @@
 //! split into weight support and the rest, per-axis tracking errors, tension extremes and
 //! rates, convergence and the chatter flag.
 
-use cdpr_core::math::{Real, Wrench};
+use cdpr_core::math::{Pose, Real, Wrench};
 use serde::{Deserialize, Serialize};
 
 /// The error tunnel (m) of the paper's dead zone: with its `gamma = 120 1/m^3`, the dead zone
@@ -108,7 +108,7 @@ pub struct MetricSample<'a> {
     /// Control period (s).
     pub dt: Real,
     /// Pose error, true pose minus desired (m, m, rad).
-    pub error: &'a Wrench,
+    pub error: &'a Pose,
     /// The robot's wrench `tau0` (zero when the controller did not run).
     pub tau0: &'a Wrench,
     /// The network's output `f_hat` (zero when the controller did not run).
