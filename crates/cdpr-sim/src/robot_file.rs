@@ -103,8 +103,9 @@ impl RobotFileExt for RobotDescription {
 /// ```
 /// # use cdpr_sim::{robot_file::RobotFile, with_cables, SimError};
 /// let file = RobotFile::default();
-/// let count: Result<usize, SimError> =
-///     with_cables!(file.cables.len(), N => Ok(file.build::<N>()?.cables.len()));
+/// let count: Result<usize, SimError> = with_cables!(file.cables.len(), N => {
+///     file.build::<N>().map(|r| r.cables.len()).map_err(SimError::from)
+/// });
 /// assert_eq!(count.unwrap(), 4);
 /// ```
 #[macro_export]
