@@ -480,7 +480,8 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     let run_one = |s: &Scenario, options: &RunOptions| -> Result<(RunSummary, Recorder)> {
         // sim1 shows its progress; sim2 and sim3 then take well under a second together
         let bar = if s.name == "sim1" {
-            progress((s.cycles as f64 * 3.0 / s.simulation.dt) as u64, "sim1")
+            // the recorder sets the length from the run's own period and dt when it begins
+            progress(0, "sim1")
         } else {
             ProgressBar::hidden()
         };
