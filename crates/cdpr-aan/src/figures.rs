@@ -29,19 +29,18 @@ fn over_cycle(cycle: &[Kept], f: impl Fn(&Kept) -> f64) -> Vec<(f64, f64)> {
     cycle.iter().map(|k| (tc(k), f(k))).collect()
 }
 
+/// The x-y points of `pose` (desired or actual) over a cycle.
+fn plane(cycle: &[Kept], pose: fn(&Kept) -> [f64; 3]) -> Vec<(f64, f64)> {
+    cycle.iter().map(|k| (pose(k)[0], pose(k)[1])).collect()
+}
+
 /// The path figure of a run: the desired and actual x-y paths to scale (start dot,
 /// direction arrow) above phi against time in the cycle.
 fn path_figure(title: &str, cycle: &[Kept]) -> Panels {
     let xy = Chart::new("x-y plane, to scale", "x (m)", "y (m)")
         .equal_aspect()
-        .line(
-            "desired q_d",
-            cycle.iter().map(|k| (k.desired[0], k.desired[1])).collect(),
-        )
-        .line(
-            "end-effector q",
-            cycle.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
-        );
+        .line("desired q_d", plane(cycle, |k| k.desired))
+        .line("end-effector q", plane(cycle, |k| k.pose));
     let phi = Chart::new("orientation phi", "time in cycle (s)", "phi (rad)")
         .line("desired q_d", over_cycle(cycle, |k| k.desired[2]))
         .line("end-effector q", over_cycle(cycle, |k| k.pose[2]));
@@ -196,20 +195,11 @@ pub fn effort_comparison(dir: &Path, aan: &Recorder, pd: &Recorder) -> Result<()
 /// lie within a line width of each other, their position errors and the difference below.
 pub fn path_comparison(dir: &Path, aan: &Recorder, pd: &Recorder) -> Result<()> {
     let (a, p) = (aan.figure_cycle(), pd.figure_cycle());
-    let mut xy = Chart::new("x-y plane, to scale", "x (m)", "y (m)").equal_aspect();
-    xy = xy
-        .line(
-            "desired",
-            a.iter().map(|k| (k.desired[0], k.desired[1])).collect(),
-        )
-        .line(
-            "AAN (sim2)",
-            a.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
-        )
-        .line(
-            "PD-type (sim3)",
-            p.iter().map(|k| (k.pose[0], k.pose[1])).collect(),
-        );
+    let xy = Chart::new("x-y plane, to scale", "x (m)", "y (m)")
+        .equal_aspect()
+        .line("desired", plane(a, |k| k.desired))
+        .line("AAN (sim2)", plane(a, |k| k.pose))
+        .line("PD-type (sim3)", plane(p, |k| k.pose));
     let errors = Chart::new(
         "the paths overlap at this scale: their position errors",
         "time in cycle (s)",

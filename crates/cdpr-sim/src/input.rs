@@ -71,15 +71,15 @@ where
 
 /// A file section made of a core configuration plus keys of its own; see
 /// [`deserialize_section`].
-pub trait Section: Sized {
+pub trait Section: Default + std::ops::DerefMut<Target = Self::Config> {
     /// The core configuration (its own serde derive reads every other key).
     type Config;
     /// What the section is called in messages ("a [controller] table").
     const EXPECTING: &'static str;
     /// The section's own keys and their types.
     const OWN: &'static [(&'static str, Own)];
-    /// The section from the configuration and its own keys, as read.
-    fn assemble<E: serde::de::Error>(config: Self::Config, own: OwnKeys) -> Result<Self, E>;
+    /// Sets one of the section's own keys (one of [`Section::OWN`]) from its value.
+    fn set_own<E: serde::de::Error>(&mut self, key: &str, value: toml::Value) -> Result<(), E>;
 }
 
 /// `Deserialize` of a [`Section`]: its own keys are read aside, the rest is the core
@@ -101,7 +101,13 @@ where
         }
         fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<S, A::Error> {
             let (config, own) = split_section(map, S::OWN)?;
-            S::assemble(config, own)
+            // the section's defaults for its own keys, the configuration as read
+            let mut section = S::default();
+            *section = config;
+            for (key, value) in own {
+                section.set_own(&key, value)?;
+            }
+            Ok(section)
         }
     }
     d.deserialize_map(Visitor(std::marker::PhantomData))

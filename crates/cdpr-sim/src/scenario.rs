@@ -180,18 +180,9 @@ impl crate::input::Section for ControllerSection {
     const EXPECTING: &'static str = "a [controller] table";
     const OWN: &'static [(&'static str, crate::input::Own)] =
         &[("initial_weights", crate::input::Own::String)];
-    fn assemble<E: serde::de::Error>(
-        config: ControllerConfig,
-        own: crate::input::OwnKeys,
-    ) -> Result<Self, E> {
-        let mut section = Self {
-            config,
-            ..Self::default()
-        };
-        for (key, value) in own {
-            section.initial_weights = crate::input::own_value(&key, value)?;
-        }
-        Ok(section)
+    fn set_own<E: serde::de::Error>(&mut self, key: &str, value: toml::Value) -> Result<(), E> {
+        self.initial_weights = crate::input::own_value(key, value)?;
+        Ok(())
     }
 }
 

@@ -39,22 +39,13 @@ impl crate::input::Section for SupervisorSection {
         ("enabled", crate::input::Own::Bool),
         ("tension_sensing", crate::input::Own::Bool),
     ];
-    fn assemble<E: serde::de::Error>(
-        config: SupervisorConfig,
-        own: crate::input::OwnKeys,
-    ) -> Result<Self, E> {
-        let mut section = Self {
-            config,
-            ..Self::default()
-        };
-        for (key, value) in own {
-            let flag = crate::input::own_value(&key, value)?;
-            match key.as_str() {
-                "enabled" => section.enabled = flag,
-                _ => section.tension_sensing = flag,
-            }
+    fn set_own<E: serde::de::Error>(&mut self, key: &str, value: toml::Value) -> Result<(), E> {
+        let flag = crate::input::own_value(key, value)?;
+        match key {
+            "enabled" => self.enabled = flag,
+            _ => self.tension_sensing = flag,
         }
-        Ok(section)
+        Ok(())
     }
 }
 

@@ -8,8 +8,8 @@ use crate::report;
 use crate::view::{Live, LiveObserver};
 use anyhow::{Context, Result, bail};
 use cdpr_sim::paper;
-use cdpr_sim::run::RunSummary;
-use cdpr_sim::{RunOptions, Scenario, run, weights};
+use cdpr_sim::run::{Resolved, RunSummary, run_resolved};
+use cdpr_sim::{RunOptions, Scenario, weights};
 use clap::{Args, Subcommand};
 use indicatif::ProgressBar;
 use rayon::prelude::*;
@@ -176,15 +176,18 @@ fn simulate_into(
     let cycles = options.cycles.unwrap_or(scenario.cycles);
     manifest::write_scenario(dir, scenario, cycles, options.initial_weights.as_deref())?;
     let mut rec = Recorder::new(dir, *record, bar)?;
+    let context = || format!("scenario `{}`", scenario.name);
+    let resolved =
+        Resolved::load(scenario, options.initial_weights.clone()).with_context(context)?;
     let summary = match live {
-        Some(live) => run(
-            scenario,
-            options,
+        Some(live) => run_resolved(
+            &resolved,
+            options.cycles,
             &mut LiveObserver::new(&mut rec, live.clone()),
         ),
-        None => run(scenario, options, &mut rec),
+        None => run_resolved(&resolved, options.cycles, &mut rec),
     }
-    .with_context(|| format!("scenario `{}`", scenario.name))?;
+    .with_context(context)?;
     if let Some(live) = live {
         live.finish(&serde_json::to_value(&summary)?);
     }
@@ -198,7 +201,7 @@ fn simulate_into(
         weights::to_csv(&summary.final_weights).as_bytes(),
     )?;
     if record.figures && !rec.last_cycle.is_empty() {
-        let robot = cdpr_sim::run::robot_file(scenario)?;
+        let robot = &resolved.robot;
         let sup = &summary.supervisor;
         let note = match (&sup.reason, sup.tripped_at_s) {
             (Some(reason), Some(t)) => Some(format!(
