@@ -472,9 +472,8 @@ impl Chart {
         } else {
             self.title.clone()
         };
-        let body = area
-            .titled(&title, ("sans-serif", title_size))
-            .map_err(err)?;
+        let size = fitting_font(&title, area.dim_in_pixel().0, title_size);
+        let body = area.titled(&title, ("sans-serif", size)).map_err(err)?;
         let (w, _) = body.dim_in_pixel();
         let (legend, plot) = body.split_vertically(self.legend_height(w));
         draw_legend(&legend, &self.legend(), 90)?;
@@ -700,9 +699,10 @@ impl Figure for Panels {
     {
         let err = drawing_error::<DB::ErrorType>;
         root.fill(&WHITE).map_err(err)?;
-        let mut rest = root
-            .margin(10, 8, 8, 8)
-            .titled(&self.title, ("sans-serif", 22))
+        let inner = root.margin(10, 8, 8, 8);
+        let size = fitting_font(&self.title, inner.dim_in_pixel().0, 22);
+        let mut rest = inner
+            .titled(&self.title, ("sans-serif", size))
             .map_err(err)?;
         for (chart, h) in &self.panels {
             let (top, below) = rest.split_vertically(*h);

@@ -134,6 +134,27 @@ impl SupervisorSummary {
     pub fn state_name(&self) -> &'static str {
         self.final_state.map_or("disabled", SupervisorState::name)
     }
+
+    /// What the trip did, in one phrase, or `None` without a trip: the state, time and
+    /// reason, and whether the body stayed within
+    /// [`MAX_DRIFT_AFTER_TRIP_M`](crate::robustness::MAX_DRIFT_AFTER_TRIP_M) of where it was
+    /// (a state is not a verdict: "holding" with the body falling is said so).
+    pub fn trip_phrase(&self) -> Option<String> {
+        let (t, reason) = (self.tripped_at_s?, self.reason?);
+        let drift = self.drift_after_trip_m.unwrap_or(Real::INFINITY);
+        let body = if drift <= crate::robustness::MAX_DRIFT_AFTER_TRIP_M {
+            format!("the body stayed within {} m", cdpr_core::math::Short(drift))
+        } else {
+            format!(
+                "the body moved {} m after the trip: not held",
+                cdpr_core::math::Short(drift)
+            )
+        };
+        Some(format!(
+            "supervisor {} from t = {t:.3} s ({reason}); {body}",
+            self.state_name()
+        ))
+    }
 }
 
 /// `Option<SupervisorState>` in files: the state's name, or `"disabled"`. Use with

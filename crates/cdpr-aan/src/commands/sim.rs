@@ -202,15 +202,10 @@ fn simulate_into(
     )?;
     if record.figures && !rec.last_cycle.is_empty() {
         let robot = &resolved.robot;
-        let sup = &summary.supervisor;
-        let note = match (&sup.reason, sup.tripped_at_s) {
-            (Some(reason), Some(t)) => Some(format!(
-                "supervisor {} from t = {t:.3} s: {reason}",
-                sup.state_name()
-            )),
-            _ if !summary.complete => Some("the run stopped early".into()),
-            _ => None,
-        };
+        let note = summary
+            .supervisor
+            .trip_phrase()
+            .or_else(|| (!summary.complete).then(|| "the run stopped early".to_string()));
         let ctx = figures::RunContext {
             name: &scenario.name,
             tension_limits: (robot.tension_min, robot.tension_max),
@@ -367,16 +362,11 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             Ok(sum) => {
                 let last = sum.last_cycle().cloned().unwrap_or_default();
                 let sup = &sum.supervisor;
-                // a held run's last cycle is the hold's, not the controller's: say so
-                let held = match (&sup.reason, sup.tripped_at_s) {
-                    (Some(reason), Some(t)) => {
-                        format!(
-                            ", supervisor {} since t = {t:.3} s ({reason})",
-                            sup.state_name()
-                        )
-                    }
-                    _ => String::new(),
-                };
+                // a tripped run's last cycle is the hold's, not the controller's: say so
+                let held = sup
+                    .trip_phrase()
+                    .map(|trip| format!(", {trip}"))
+                    .unwrap_or_default();
                 let chatter = if sum.chatter.cycles.is_empty() {
                     ""
                 } else {
@@ -458,7 +448,10 @@ fn print_summary(s: &RunSummary, dir: &Path) {
         ),
         _ => {}
     }
-    println!("supervisor: {}", s.supervisor.state_name());
+    match s.supervisor.trip_phrase() {
+        Some(trip) => println!("{trip}"),
+        None => println!("supervisor: {}", s.supervisor.state_name()),
+    }
     warn_chatter(s);
     println!("files in {}", dir.display());
 }
