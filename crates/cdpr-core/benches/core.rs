@@ -137,6 +137,8 @@ fn control_period(c: &mut Criterion) {
                     dt: 1e-3,
                     measurement: Some(TimedMeasurement::new(m, t)),
                     measured_tensions: None,
+                    applied_tensions: None,
+                    estop: false,
                     desired: DesiredState {
                         pose: Pose::new(0.2, 0.36, 0.3),
                         ..Default::default()

@@ -31,6 +31,8 @@ fn main() {
             dt,
             measurement: Some(TimedMeasurement::new(m, t)),
             measured_tensions: None,
+            applied_tensions: None,
+            estop: false,
             desired: DesiredState {
                 pose: m.pose,
                 ..Default::default()

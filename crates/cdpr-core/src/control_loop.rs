@@ -32,6 +32,8 @@
 //!     dt: 1e-3,
 //!     measurement: Some(TimedMeasurement::new(Measurement { pose: q, velocity: Twist::zeros() }, 0.0)),
 //!     measured_tensions: None,
+//!     applied_tensions: None,
+//!     estop: false,
 //!     desired: DesiredState { pose: q, ..Default::default() },
 //! };
 //! // before start: Ready holds the body where it was measured
@@ -118,6 +120,13 @@ pub struct PeriodInput<const N: usize> {
     /// Measured cable tensions (N), if the robot has tension sensing: what the cables
     /// applied in the previous period.
     pub measured_tensions: Option<Tensions<N>>,
+    /// The command the robot applied when it measured `measured_tensions` (the one its
+    /// echo names), for the tension-tracking check; `None`: the loop's previous output
+    /// (a plant that applies every command within its period, as the simulator's).
+    pub applied_tensions: Option<Tensions<N>>,
+    /// The robot reports its hardware emergency stop pressed: the supervisor holds at once,
+    /// from any state, with [`FaultReason::Estop`].
+    pub estop: bool,
     /// The desired motion at `time`.
     pub desired: DesiredState,
 }
@@ -334,15 +343,22 @@ impl<const N: usize> ControlLoop<N> {
         self.last_command = None;
     }
 
-    /// A fault found outside the loop (e.g. cable lengths no pose explains): Running to
-    /// Holding at `time` (s), as if a check had tripped. Returns whether it tripped.
+    /// A fault found outside the loop (cable lengths no pose explains, a clock fault, a
+    /// failed link): Ready, Running or Degraded to Holding at `time` (s), as if a check
+    /// had tripped; in Holding the reason is recorded once. Returns whether it was
+    /// recorded (always false without a supervisor).
     pub fn external_fault(&mut self, time: Real, reason: FaultReason) -> bool {
         match &mut self.supervisor {
-            Some(s) if s.state() == SupervisorState::Running => {
-                s.external_fault(time, reason);
-                true
-            }
-            _ => false,
+            Some(s) => s.external_fault(time, reason),
+            None => false,
+        }
+    }
+
+    /// Moves the pose `Ready` holds the body at (an approach to the start of the
+    /// trajectory before [`ControlLoop::start`]); ignored in every other state.
+    pub fn set_ready_target(&mut self, pose: crate::math::Pose) {
+        if let Some(s) = &mut self.supervisor {
+            s.set_ready_target(pose);
         }
     }
 
@@ -446,16 +462,28 @@ impl<const N: usize> ControlLoop<N> {
             }
             return report;
         };
+        let timed = input
+            .measurement
+            .as_ref()
+            .map(|m| (&m.measurement, m.valid_at));
+        // the robot's E-stop holds from any state, at once
+        if input.estop && sup.fault(input.time, FaultReason::Estop, measured) {
+            report.tripped = Some(FaultReason::Estop);
+        }
+        // outside Running the watchdog still watches the link
+        if sup.state() != SupervisorState::Running {
+            if let Some(reason) = sup.watch(input.time, input.dt, timed) {
+                report.tripped = Some(reason);
+                sup.fault(input.time, reason, None);
+            }
+        }
         if sup.state() == SupervisorState::Running {
-            let timed = input
-                .measurement
-                .as_ref()
-                .map(|m| (&m.measurement, m.valid_at));
             match sup.check(
                 input.time,
                 input.dt,
                 timed,
                 input.measured_tensions.as_ref(),
+                input.applied_tensions.as_ref(),
                 &input.desired.pose,
             ) {
                 Err(reason) => {

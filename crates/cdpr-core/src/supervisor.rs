@@ -13,20 +13,31 @@
 //!    `elapsed` is the time between the two measurements' times of validity, so a gap of
 //!    lost samples widens the allowance as it should;
 //! 3. body speed within `max_speed` and `max_angular_speed`;
-//! 4. measured cable tensions (load cells or motor current, when available): one below
+//! 4. measured cable tensions (load cells or motor current, when available): a non-finite
+//!    reading is a broken sensor (`non_finite_measurement`, never a lost cable); one below
 //!    `slack_tension` is a **lost cable** (snapped or slack); one above
 //!    `tau_max + tension_tolerance` is out of range; one further than `tension_tolerance`
-//!    from what was commanded one period before is a motor that cannot deliver;
+//!    from the command the robot applied (named by its echo, else the previous output),
+//!    passed through the motors' first-order lag `actuator_time_constant`, is a motor
+//!    that cannot deliver;
 //! 5. the pose inside the wrench-closure workspace of the remaining cables with tension
 //!    factor at least `min_closure_margin` (see [`crate::closure`]);
 //! 6. position tracking error below `max_position_error`;
 //! 7. the controller and tension distribution succeeded and the tensions are inside the
 //!    limits; then the tension rate is limited to `max_tension_rate` (reported, not a fault).
 //!
+//! In every state, before the checks: the robot's E-stop ([`FaultReason::Estop`]) holds at
+//! once from any state, and outside Running the watchdog still runs (a fresh, finite
+//! measurement is an arrival; a silent or NaN-only robot trips [`FaultReason::Watchdog`]
+//! once, recorded as Holding to Holding when already holding). Faults found outside the
+//! loop ([`Supervisor::external_fault`]) hold from any state as well.
+//!
 //! States ([`SupervisorState`]):
 //! - `Ready` (before `start`): holds the body where it was first measured (gravity plus a
 //!   stiff servo to that pose), never toward an arbitrary pose. Before any measurement it
-//!   sends the lowest tensions.
+//!   sends the lowest tensions. [`Supervisor::set_ready_target`] moves that pose (an
+//!   approach to the start of the trajectory). At `start` the command passes from this
+//!   hold to the law's along `start_ramp_time`, so the first command never drops the body.
 //! - `Running`: the controller's tensions pass through the checks. Cables named in
 //!   [`Supervisor::failed_cables`] are left out of the allocation (degraded operation).
 //! - `Degraded`: a cable was lost and the remaining cables can still hold the body: they
@@ -36,7 +47,7 @@
 //!   ramp, within `hold_ramp_time`, from the tensions at the trip to the hold of the last
 //!   valid pose, `tau0 = -G + K_hold (q - q_hold) + D_hold q_dot + I_hold int (q - q_hold) dt`,
 //!   by the bounded method.
-//!   When no admissible hold exists the report says so ([`SupervisorReport::hold_feasible`]).
+//!   When no admissible hold exists the report says so. Failed cables are sent `tau_min`.
 //!
 //! `Degraded` and `Holding` are latched until [`Supervisor::resume`] or [`Supervisor::reset`].
 //! Every transition is recorded with its time and reason. Allocation-free.
@@ -93,6 +104,16 @@ pub struct SupervisorConfig {
     /// to half the body's weight (and 1 N m).
     #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub hold_integral: Vector3,
+    /// Time constant of the motors' first-order lag (s): the tension-tracking check
+    /// compares a measured tension with the applied command passed through this lag, so a
+    /// drive that follows its command within `tension_tolerance` after the lag does not
+    /// trip. Default 0 (the tension follows the command within a period).
+    pub actuator_time_constant: Real,
+    /// Time over which the command passes from the hold of `Ready` to the controller's
+    /// when the loop starts (s): a linear blend of the two tension vectors, so the first
+    /// command of the law never drops the body the hold was carrying. Default 0.5. Only
+    /// a loop that ran in `Ready` ramps (a simulation that starts at once does not).
+    pub start_ramp_time: Real,
 }
 
 impl Default for SupervisorConfig {
@@ -112,6 +133,8 @@ impl Default for SupervisorConfig {
             hold_stiffness: Vector3::new(1000.0, 1000.0, 10.0),
             hold_damping: Vector3::new(150.0, 150.0, 1.5),
             hold_integral: Vector3::new(5000.0, 5000.0, 30.0),
+            actuator_time_constant: 0.0,
+            start_ramp_time: 0.5,
         }
     }
 }
@@ -139,6 +162,19 @@ impl SupervisorConfig {
                     field,
                     value,
                     expected: "a finite number > 0",
+                });
+            }
+        }
+        for (field, value) in [
+            ("actuator_time_constant", self.actuator_time_constant),
+            ("start_ramp_time", self.start_ramp_time),
+        ] {
+            if !(value.is_finite() && (0.0..=60.0).contains(&value)) {
+                return Err(ConfigError {
+                    section: "supervisor",
+                    field,
+                    value,
+                    expected: "a time in [0, 60] s",
                 });
             }
         }
@@ -241,6 +277,14 @@ pub enum FaultReason {
     ModelError,
     /// The pose could not be estimated from the sensors (e.g. inconsistent cable lengths).
     EstimationFailed,
+    /// The robot reported its hardware emergency stop pressed (status bit 8).
+    Estop,
+    /// The robot's clock stepped, froze, or ticks at another period than the loop's.
+    ClockFault,
+    /// The link to the robot failed (a socket error that is not transient).
+    LinkFailed,
+    /// The body did not reach the start of the trajectory from where `Ready` held it.
+    ApproachFailed,
 }
 
 impl core::fmt::Display for FaultReason {
@@ -271,6 +315,10 @@ impl FaultReason {
             Self::CommandOutOfRange => "command_out_of_range",
             Self::ModelError => "model_error",
             Self::EstimationFailed => "estimation_failed",
+            Self::Estop => "estop",
+            Self::ClockFault => "clock_fault",
+            Self::LinkFailed => "link_failed",
+            Self::ApproachFailed => "approach_failed",
         }
     }
 
@@ -294,6 +342,10 @@ impl FaultReason {
             Self::CommandOutOfRange => 15,
             Self::ModelError => 16,
             Self::EstimationFailed => 17,
+            Self::Estop => 18,
+            Self::ClockFault => 19,
+            Self::LinkFailed => 20,
+            Self::ApproachFailed => 21,
         }
     }
 }
@@ -353,6 +405,15 @@ pub struct Supervisor<const N: usize> {
     hold_warm: WarmStart,
     log: [Option<Transition>; MAX_TRANSITIONS],
     log_len: usize,
+    log_dropped: u32,
+    /// The applied command through the actuator lag: what the load cells should show.
+    expected: Option<Tensions<N>>,
+    /// The watchdog tripped outside Running and no fresh measurement came since.
+    silent: bool,
+    /// The last output of `Ready`, to ramp from at `start`.
+    ready_output: Option<Tensions<N>>,
+    /// The start ramp: from these tensions, since this time.
+    ramp_from: Option<(Tensions<N>, Real)>,
 }
 
 impl<const N: usize> Supervisor<N> {
@@ -378,6 +439,11 @@ impl<const N: usize> Supervisor<N> {
             hold_warm: WarmStart::default(),
             log: [None; MAX_TRANSITIONS],
             log_len: 0,
+            log_dropped: 0,
+            expected: None,
+            silent: false,
+            ready_output: None,
+            ramp_from: None,
         })
     }
 
@@ -406,6 +472,21 @@ impl<const N: usize> Supervisor<N> {
         self.log.iter().take(self.log_len).flatten()
     }
 
+    /// Transitions that happened after the log was full (the log keeps the first
+    /// [`MAX_TRANSITIONS`]; the first fault is always among them).
+    pub fn transitions_dropped(&self) -> u32 {
+        self.log_dropped
+    }
+
+    /// The reason of the newest transition in the log, if any.
+    fn last_reason(&self) -> Option<FaultReason> {
+        self.log[..self.log_len]
+            .last()
+            .copied()
+            .flatten()
+            .map(|t| t.reason)
+    }
+
     /// The first fault (a transition to Degraded or Holding) and its time, if any tripped.
     pub fn first_fault(&self) -> Option<(Real, FaultReason)> {
         self.transitions()
@@ -423,6 +504,8 @@ impl<const N: usize> Supervisor<N> {
                 cables,
             });
             self.log_len += 1;
+        } else {
+            self.log_dropped = self.log_dropped.saturating_add(1);
         }
         self.state = to;
     }
@@ -431,6 +514,12 @@ impl<const N: usize> Supervisor<N> {
     pub fn start(&mut self, time: Real) {
         if self.state == SupervisorState::Ready {
             self.last_arrival = Some(time);
+            self.expected = None;
+            // a loop that held the body in Ready hands over to the law along a ramp
+            self.ramp_from = self
+                .ready_output
+                .filter(|_| self.config.start_ramp_time > 0.0)
+                .map(|t| (t, time));
             self.record(
                 time,
                 SupervisorState::Running,
@@ -449,6 +538,8 @@ impl<const N: usize> Supervisor<N> {
         ) {
             self.last_valid = None;
             self.last_arrival = Some(time);
+            self.expected = None;
+            self.silent = false;
             self.record(
                 time,
                 SupervisorState::Running,
@@ -488,6 +579,74 @@ impl<const N: usize> Supervisor<N> {
         self.hold_warm.reset();
         self.log = [None; MAX_TRANSITIONS];
         self.log_len = 0;
+        self.log_dropped = 0;
+        self.expected = None;
+        self.silent = false;
+        self.ready_output = None;
+        self.ramp_from = None;
+    }
+
+    /// Moves the pose `Ready` holds the body at (the runtime's approach to the start of
+    /// the trajectory); ignored in every other state.
+    pub fn set_ready_target(&mut self, pose: Pose) {
+        if self.state == SupervisorState::Ready && pose.iter().all(|v| v.is_finite()) {
+            self.hold_pose = Some(pose);
+        }
+    }
+
+    /// Whether the fresh-measurement rule accepts a measurement valid at `valid_at` at
+    /// `time`: not older than `max_measurement_age`, not older than the last valid one.
+    fn is_fresh(&self, time: Real, valid_at: Real) -> bool {
+        let age = time - valid_at;
+        let in_order = self.last_valid.is_none_or(|v| valid_at >= v.valid_at);
+        age <= self.config.max_measurement_age && in_order
+    }
+
+    /// The watchdog outside Running (Ready, Degraded, Holding): a fresh, finite
+    /// measurement is an arrival (a non-finite one counts as missing); returns
+    /// [`FaultReason::Watchdog`] once when none arrived for more than `watchdog_periods`.
+    pub(crate) fn watch(
+        &mut self,
+        time: Real,
+        dt: Real,
+        measurement: Option<(&Measurement, Real)>,
+    ) -> Option<FaultReason> {
+        let fresh =
+            measurement.filter(|&(m, valid_at)| Self::finite(m) && self.is_fresh(time, valid_at));
+        if fresh.is_some() {
+            self.last_arrival = Some(time);
+            self.silent = false;
+            return None;
+        }
+        let since = self.last_arrival?;
+        if !self.silent && time - since > (self.config.watchdog_periods as Real + 0.5) * dt {
+            self.silent = true;
+            return Some(FaultReason::Watchdog);
+        }
+        None
+    }
+
+    /// A fault in any state: Ready, Running and Degraded go to Holding; in Holding the
+    /// reason is recorded (once while it repeats). Returns whether it was recorded.
+    pub(crate) fn fault(
+        &mut self,
+        time: Real,
+        reason: FaultReason,
+        measured: Option<&Measurement>,
+    ) -> bool {
+        match self.state {
+            SupervisorState::Holding => {
+                if self.last_reason() == Some(reason) {
+                    return false;
+                }
+                self.record(time, SupervisorState::Holding, reason, CableSet::EMPTY);
+                true
+            }
+            _ => {
+                self.trip(time, reason, measured);
+                true
+            }
+        }
     }
 
     fn finite(m: &Measurement) -> bool {
@@ -504,14 +663,12 @@ impl<const N: usize> Supervisor<N> {
         dt: Real,
         measurement: Option<(&Measurement, Real)>,
         measured_tensions: Option<&Tensions<N>>,
+        applied: Option<&Tensions<N>>,
         desired_pose: &Pose,
     ) -> Result<Checked<N>, FaultReason> {
-        let c = &self.config;
-        let fresh = measurement.filter(|&(_, valid_at)| {
-            let age = time - valid_at;
-            let in_order = self.last_valid.is_none_or(|v| valid_at >= v.valid_at);
-            age <= c.max_measurement_age && in_order
-        });
+        let fresh = measurement.filter(|&(_, valid_at)| self.is_fresh(time, valid_at));
+        // a copy (fixed-size, no allocation): the lag filter below updates `self`
+        let c = &self.config.clone();
         let Some((m, valid_at)) = fresh else {
             let since = self.last_arrival.unwrap_or(time);
             // half a period of slack absorbs round-off in the caller's clock
@@ -537,6 +694,10 @@ impl<const N: usize> Supervisor<N> {
             return Err(FaultReason::Overspeed);
         }
         if let Some(measured) = measured_tensions {
+            // a NaN reading is a broken sensor, not a slack cable
+            if !measured.iter().all(|t| t.is_finite()) {
+                return Err(FaultReason::NonFiniteMeasurement);
+            }
             let tol = c.tension_tolerance;
             let mut lost = CableSet::EMPTY;
             for (i, &t) in measured.iter().enumerate() {
@@ -553,9 +714,11 @@ impl<const N: usize> Supervisor<N> {
                 self.accept(m, valid_at, time);
                 return Ok(Checked::CablesLost(lost));
             }
-            if let Some(last) = &self.last_output {
-                let off =
-                    (0..N).any(|i| !self.failed.contains(i) && (measured[i] - last[i]).abs() > tol);
+            // what the robot applied (its echo names the command), else the last output
+            if let Some(reference) = applied.or(self.last_output.as_ref()).copied() {
+                let expected = self.lagged(&reference, measured, dt);
+                let off = (0..N)
+                    .any(|i| !self.failed.contains(i) && (measured[i] - expected[i]).abs() > tol);
                 if off {
                     return Err(FaultReason::TensionTracking);
                 }
@@ -583,6 +746,25 @@ impl<const N: usize> Supervisor<N> {
             kin,
             margin,
         ))
+    }
+
+    /// `applied` through the first-order actuator lag (the identity without one); the lag
+    /// starts from the first `measured` tensions (the motors' state before the law is not
+    /// known).
+    fn lagged(&mut self, applied: &Tensions<N>, measured: &Tensions<N>, dt: Real) -> Tensions<N> {
+        let tc = self.config.actuator_time_constant;
+        if !(tc > 0.0) {
+            return *applied;
+        }
+        let alpha = 1.0 - (-dt / tc).exp();
+        // a period's measurement shows the command named by its echo after one period of
+        // the lag: e_k = e_(k-1) + alpha (u_(k-1) - e_(k-1)), from the first measured
+        let next = match self.expected {
+            None => *measured,
+            Some(e) => e + (applied - e) * alpha,
+        };
+        self.expected = Some(next);
+        next
     }
 
     fn accept(&mut self, m: &Measurement, valid_at: Real, time: Real) {
@@ -613,6 +795,19 @@ impl<const N: usize> Supervisor<N> {
         command: &Tensions<N>,
         out: &mut Tensions<N>,
     ) -> bool {
+        // the start ramp: from Ready's hold to the law's command
+        let blended;
+        let command = match self.ramp_from {
+            Some((from, since)) => {
+                let s = ((time - since) / self.config.start_ramp_time).clamp(0.0, 1.0);
+                if s >= 1.0 {
+                    self.ramp_from = None;
+                }
+                blended = from * (1.0 - s) + command * s;
+                &blended
+            }
+            None => command,
+        };
         let limited = match &self.last_output {
             None => *command,
             Some(last) => {
@@ -633,11 +828,10 @@ impl<const N: usize> Supervisor<N> {
             .unwrap_or(Tensions::<N>::repeat(self.model.tension_min));
     }
 
-    /// A fault found outside the loop (estimation, the link): Running to Holding.
-    pub fn external_fault(&mut self, time: Real, reason: FaultReason) {
-        if self.state == SupervisorState::Running {
-            self.trip(time, reason, None);
-        }
+    /// A fault found outside the loop (estimation, the link, the robot's E-stop), in any
+    /// state (see [`Supervisor::fault`]); returns whether it was recorded.
+    pub fn external_fault(&mut self, time: Real, reason: FaultReason) -> bool {
+        self.fault(time, reason, None)
     }
 
     /// Trips on `reason` at `time` into Holding.
@@ -769,10 +963,15 @@ impl<const N: usize> Supervisor<N> {
         }
         if self.state == SupervisorState::Ready {
             *out = self.hold_target;
+            self.ready_output = Some(*out);
             return feasible;
         }
         let s = ((time - self.trip_time) / self.config.hold_ramp_time).clamp(0.0, 1.0);
         *out = self.trip_tensions * (1.0 - s) + self.hold_target * s;
+        // a failed cable is sent the lowest tension, ramp or no ramp, hold or none
+        for i in self.failed.iter().filter(|&i| i < N) {
+            out[i] = self.model.tension_min;
+        }
         self.last_output = Some(*out);
         feasible
     }

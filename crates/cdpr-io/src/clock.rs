@@ -12,6 +12,20 @@ pub fn monotonic_ns() -> u64 {
         .unwrap_or(0)
 }
 
+/// Sleeps until `deadline_ns` on the monotonic clock (absolute; returns at once when it has
+/// passed; a signal does not cut it short).
+pub fn sleep_until_ns(deadline_ns: u64) {
+    let ts = TimeSpec::new(
+        (deadline_ns / 1_000_000_000) as i64,
+        (deadline_ns % 1_000_000_000) as i64,
+    );
+    while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
+        ClockId::CLOCK_MONOTONIC,
+        ClockNanosleepFlags::TIMER_ABSTIME,
+        &ts,
+    ) {}
+}
+
 /// What entering real time achieved: each is `Ok` or the OS's reason it was refused.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RealtimeStatus {
@@ -84,15 +98,7 @@ impl PeriodicClock {
     /// deadline. A deadline already past returns at once (and counts as late).
     pub fn wait(&mut self) -> (u64, u64) {
         let deadline = self.next_ns;
-        let ts = TimeSpec::new(
-            (deadline / 1_000_000_000) as i64,
-            (deadline % 1_000_000_000) as i64,
-        );
-        while let Err(nix::errno::Errno::EINTR) = clock_nanosleep(
-            ClockId::CLOCK_MONOTONIC,
-            ClockNanosleepFlags::TIMER_ABSTIME,
-            &ts,
-        ) {}
+        sleep_until_ns(deadline);
         let now = monotonic_ns();
         self.next_ns += self.period_ns;
         // more than a whole period behind: skip the missed deadlines rather than burst

@@ -16,6 +16,7 @@ pub mod clock;
 pub mod link;
 pub mod protocol;
 pub mod runtime;
+pub mod testing;
 
 use std::net::SocketAddr;
 use thiserror::Error;

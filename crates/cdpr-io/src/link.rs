@@ -12,14 +12,17 @@ use std::time::{Duration, Instant};
 
 /// Whether a socket error only means "nothing now" (no datagram yet, a signal, or the peer's
 /// port closed for the moment) rather than a broken socket.
-fn transient(e: &std::io::Error) -> bool {
+pub fn transient(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind as K;
     matches!(
         e.kind(),
-        std::io::ErrorKind::WouldBlock
-            | std::io::ErrorKind::TimedOut
-            | std::io::ErrorKind::Interrupted
-            | std::io::ErrorKind::ConnectionRefused
-    )
+        K::WouldBlock
+            | K::TimedOut
+            | K::Interrupted
+            | K::ConnectionRefused
+            | K::HostUnreachable
+            | K::NetworkUnreachable
+    ) || e.raw_os_error() == Some(nix::errno::Errno::ENOBUFS as i32)
 }
 
 /// Waits until `socket` has a datagram or `timeout` passed, with `ppoll` (a high-resolution
@@ -45,6 +48,13 @@ pub struct LinkStats {
     pub malformed: u64,
     /// Measurements dropped as stale or reordered (sequence not newer than the last).
     pub out_of_order: u64,
+    /// Measurements dropped for a cable count other than the session's.
+    pub wrong_cables: u64,
+    /// Measurements dropped for a sequence number further ahead than the window.
+    pub sequence_jumps: u64,
+    /// Socket errors that only mean "not now" (ENOBUFS, unreachable, refused): counted,
+    /// and the period runs as if the datagram was lost.
+    pub transient_errors: u64,
     /// Sequence numbers never seen (lost on the way).
     pub lost: u64,
     /// Periods that ran without a measurement (timed out).
@@ -69,20 +79,97 @@ pub trait RobotLink {
     fn count_missing(&mut self);
 }
 
+/// What the controller's side of a link accepts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct LinkLimits {
+    /// The session's cable count: a measurement for another count is dropped.
+    pub cables: u8,
+    /// Largest sequence step ahead (see [`SequenceFilter::with_window`]).
+    pub sequence_window: u32,
+}
+
+/// What the controller's side does with each datagram that arrives: decode, check the
+/// cable count and the sequence, count. Shared by [`UdpLink`] and the test link.
+#[derive(Clone, Debug)]
+pub struct Acceptor {
+    filter: SequenceFilter,
+    cables: u8,
+    stats: LinkStats,
+    missed_since: u64,
+}
+
+impl Acceptor {
+    /// An acceptor with these limits.
+    pub fn new(limits: LinkLimits) -> Self {
+        Self {
+            filter: SequenceFilter::with_window(limits.sequence_window),
+            cables: limits.cables,
+            stats: LinkStats::default(),
+            missed_since: 0,
+        }
+    }
+
+    /// The measurement in `bytes`, if it is one this session accepts.
+    pub fn take(&mut self, bytes: &[u8]) -> Option<MeasurementPacket> {
+        match MeasurementPacket::decode(bytes) {
+            Err(_) => {
+                self.stats.malformed += 1;
+                None
+            }
+            Ok(m) if m.cables != self.cables => {
+                self.stats.wrong_cables += 1;
+                None
+            }
+            Ok(m) => {
+                let before = self.filter;
+                if self.filter.accept(m.sequence) {
+                    self.stats.received += 1;
+                    let gaps = self.filter.gaps - before.gaps;
+                    // a measurement whose period already ran without it: late, not lost
+                    if gaps == 0 && self.missed_since > 0 {
+                        self.stats.late += 1;
+                    }
+                    self.stats.lost = self.filter.gaps;
+                    self.missed_since = 0;
+                    Some(m)
+                } else {
+                    self.stats.out_of_order = self.filter.out_of_order;
+                    self.stats.sequence_jumps = self.filter.jumps;
+                    None
+                }
+            }
+        }
+    }
+
+    /// Counts a period that ran without a measurement.
+    pub fn count_missing(&mut self) {
+        self.stats.missing += 1;
+        self.missed_since += 1;
+    }
+
+    /// The counters, to add to.
+    pub fn stats_mut(&mut self) -> &mut LinkStats {
+        &mut self.stats
+    }
+
+    /// The counters.
+    pub fn stats(&self) -> LinkStats {
+        self.stats
+    }
+}
+
 /// Protocol v1 over UDP, controller side, talking to one robot.
 #[derive(Debug)]
 pub struct UdpLink {
     socket: UdpSocket,
-    filter: SequenceFilter,
-    stats: LinkStats,
+    acceptor: Acceptor,
     buf: [u8; 512],
     out: [u8; COMMAND_SIZE],
-    missed_since: u64,
 }
 
 impl UdpLink {
     /// A socket connected to `robot` (datagrams from anyone else are ignored by the kernel).
-    pub fn connect(robot: SocketAddr) -> Result<Self, IoError> {
+    pub fn connect(robot: SocketAddr, limits: LinkLimits) -> Result<Self, IoError> {
         let local: SocketAddr = if robot.ip().is_loopback() {
             "127.0.0.1:0"
         } else if robot.is_ipv4() {
@@ -101,11 +188,9 @@ impl UdpLink {
             .map_err(|e| IoError::Socket(robot, e))?;
         Ok(Self {
             socket,
-            filter: SequenceFilter::default(),
-            stats: LinkStats::default(),
+            acceptor: Acceptor::new(limits),
             buf: [0; 512],
             out: [0; COMMAND_SIZE],
-            missed_since: 0,
         })
     }
 
@@ -124,35 +209,17 @@ impl UdpLink {
     }
 
     fn take(&mut self, n: usize) -> Option<MeasurementPacket> {
-        match MeasurementPacket::decode(&self.buf[..n]) {
-            Err(_) => {
-                self.stats.malformed += 1;
-                None
-            }
-            Ok(m) => {
-                let before = self.filter;
-                if self.filter.accept(m.sequence) {
-                    self.stats.received += 1;
-                    let gaps = self.filter.gaps - before.gaps;
-                    // a measurement whose period already ran without it: late, not lost
-                    if gaps == 0 && self.missed_since > 0 {
-                        self.stats.late += 1;
-                    }
-                    self.stats.lost = self.filter.gaps;
-                    self.missed_since = 0;
-                    Some(m)
-                } else {
-                    self.stats.out_of_order = self.filter.out_of_order;
-                    None
-                }
-            }
-        }
+        self.acceptor.take(&self.buf[..n])
     }
 
     fn recv_once(&mut self) -> Result<Option<usize>, IoError> {
         match self.socket.recv(&mut self.buf) {
             Ok(n) => Ok(Some(n)),
-            Err(e) if transient(&e) => Ok(None),
+            Err(e) if matches!(e.kind(), std::io::ErrorKind::WouldBlock) => Ok(None),
+            Err(e) if transient(&e) => {
+                self.acceptor.stats_mut().transient_errors += 1;
+                Ok(None)
+            }
             Err(e) => Err(IoError::Receive(e)),
         }
     }
@@ -189,22 +256,25 @@ impl RobotLink for UdpLink {
         command.encode(&mut self.out);
         match self.socket.send(&self.out) {
             Ok(_) => {
-                self.stats.sent += 1;
+                self.acceptor.stats_mut().sent += 1;
                 Ok(())
             }
-            // the robot's port is closed (it stopped): the watchdog will say so
-            Err(e) if e.kind() == std::io::ErrorKind::ConnectionRefused => Ok(()),
+            // the robot's port is closed (it stopped), a full buffer, no route for now:
+            // counted; the watchdog says so if it lasts
+            Err(e) if transient(&e) => {
+                self.acceptor.stats_mut().transient_errors += 1;
+                Ok(())
+            }
             Err(e) => Err(IoError::Send(e)),
         }
     }
 
     fn stats(&self) -> LinkStats {
-        self.stats
+        self.acceptor.stats()
     }
 
     fn count_missing(&mut self) {
-        self.stats.missing += 1;
-        self.missed_since += 1;
+        self.acceptor.count_missing();
     }
 }
 

@@ -327,13 +327,27 @@ pub fn is_hello(buf: &[u8]) -> bool {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct SequenceFilter {
     last: Option<u32>,
+    /// Largest accepted step ahead of the last accepted number (0: any step up to half
+    /// the number space).
+    pub window: u32,
     /// Datagrams older than or equal to the last accepted (stale or reordered).
     pub out_of_order: u64,
+    /// Datagrams further ahead than `window` (dropped: a forged or restarted sequence must
+    /// not make every genuine datagram look old).
+    pub jumps: u64,
     /// Sequence numbers skipped (lost on the way).
     pub gaps: u64,
 }
 
 impl SequenceFilter {
+    /// A filter that accepts steps of at most `window` ahead (0: any).
+    pub fn with_window(window: u32) -> Self {
+        Self {
+            window,
+            ..Self::default()
+        }
+    }
+
     /// Whether `seq` is new; updates the counters.
     pub fn accept(&mut self, seq: u32) -> bool {
         match self.last {
@@ -345,6 +359,9 @@ impl SequenceFilter {
                 let ahead = seq.wrapping_sub(last);
                 if ahead == 0 || ahead > u32::MAX / 2 {
                     self.out_of_order += 1;
+                    false
+                } else if self.window > 0 && ahead > self.window {
+                    self.jumps += 1;
                     false
                 } else {
                     self.gaps += u64::from(ahead - 1);

@@ -82,21 +82,16 @@ impl Default for Scenario {
     }
 }
 
-/// `[link]`: the robot link of `cdpr-aan serve`.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+/// `[link]`: the robot link of `cdpr-aan serve`. Its one key of v0.1 and v0.2,
+/// `watchdog_periods`, is no longer read: the supervisor's `watchdog_periods` watches the
+/// link in every state (one definition), and a file that still sets it is refused with a
+/// sentence saying so rather than silently ignored.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct LinkSection {
-    /// Control periods without a measurement from the robot before the watchdog trips, in
-    /// place of `supervisor.watchdog_periods` (20 at 1 kHz, like Franka's FCI). Default 20.
-    pub watchdog_periods: u32,
-}
-
-impl Default for LinkSection {
-    fn default() -> Self {
-        Self {
-            watchdog_periods: 20,
-        }
-    }
+    /// Removed in v0.3 (see the type's documentation); `None` in every valid file.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub watchdog_periods: Option<u32>,
 }
 
 /// Which desired trajectory.
@@ -446,10 +441,13 @@ impl Scenario {
         )?;
         self.faults.validate()?;
         self.supervisor.validate()?;
-        if self.link.watchdog_periods == 0 {
+        if let Some(v) = self.link.watchdog_periods {
             return Err(field_error(
                 "link.watchdog_periods",
-                "0 is invalid: expected at least 1 period",
+                format!(
+                    "{v} is no longer read: the supervisor's watchdog watches serve's link too, in wall-clock periods; set supervisor.watchdog_periods (now {}) instead and remove this key",
+                    self.supervisor.watchdog_periods
+                ),
             ));
         }
         Ok(())

@@ -153,6 +153,8 @@ impl<const N: usize> Simulation<N> {
             } else {
                 None
             },
+            applied_tensions: None,
+            estop: false,
             desired,
         };
         let report = self.control.step(&input, &mut self.output);

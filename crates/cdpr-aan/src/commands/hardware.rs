@@ -10,13 +10,13 @@ use cdpr_core::controller::DesiredState;
 use cdpr_core::estimate::{EstimatorConfig, LengthEstimator};
 use cdpr_core::math::{Real, Tensions, Wrench};
 use cdpr_io::clock::{enter_realtime, monotonic_ns};
-use cdpr_io::link::{UdpLink, UdpRobot};
+use cdpr_io::link::{LinkLimits, UdpLink, UdpRobot};
 use cdpr_io::protocol::{
     COMMAND_END, FLAG_LENGTHS, FLAG_POSE, FLAG_TENSIONS, MeasurementPacket, STATUS_END,
 };
 use cdpr_io::runtime::{
-    Channels, ClockMode, Ending, Operator, Outcome, PeriodRecord, Reference, RuntimeConfig,
-    Sensing, Session, run,
+    Channels, ClockMode, Ending, MonotonicClock, Operator, Outcome, PeriodRecord, Reference,
+    Runtime, RuntimeConfig, Sensing, run,
 };
 use cdpr_sim::metrics::{CycleAccumulator, CycleMetrics, MetricSample};
 use cdpr_sim::rng::Rng;
@@ -269,19 +269,77 @@ impl Reference for Desired {
 }
 
 /// `cdpr-aan serve`: the controller, on a robot reached over UDP. Exit codes: 0 the session
-/// ran its cycles (see summary.json for any trip), 3 the robot went silent (watchdog), 4 the
-/// robot ended the session early, 130 interrupted (Ctrl-C or `stop`), after a hold.
+/// ran its cycles and ended running, 2 it ran its cycles but ended holding or degraded
+/// (summary.json says why), 3 the robot went silent (watchdog, in any state), 4 the robot
+/// ended the session early, 5 a fault ended it (clock, link, approach), 6 the session log
+/// could not be written (control held and ended), 130 interrupted (Ctrl-C or `stop`).
+/// Every ending after the robot answered goes through the hold ramp and END.
 pub fn serve(args: ServeArgs) -> Result<i32> {
-    let (mut scenario, cycles) = load(&args.scenario, args.cycles)?;
+    let (scenario, cycles) = load(&args.scenario, args.cycles)?;
     let robot_addr = parse_addr(&args.robot, "--robot")?;
+    if !(args.wait.is_finite() && args.wait > 0.0 && args.wait <= 3600.0) {
+        bail!(
+            "--wait {} is invalid: expected a time in (0, 3600] s",
+            args.wait
+        );
+    }
     if args.out.exists() && !args.out.is_dir() {
         bail!("--out {} exists and is not a folder", args.out.display());
     }
-    // the link's watchdog replaces the simulator's
-    scenario.supervisor.watchdog_periods = scenario.link.watchdog_periods;
     let resolved = Resolved::load(&scenario, None)?;
     let n = resolved.robot.cables.len();
     with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(resolved.robot.build::<N>()?).map(|robot| serve_n::<N>(&resolved, &robot, cycles, &args, robot_addr)))?
+}
+
+/// Prints a line on stdout; a closed stdout (`serve | head -1`) is not a reason to stop
+/// controlling, so the error is remembered and printing stops.
+struct Console {
+    closed: bool,
+}
+
+impl Console {
+    fn line(&mut self, text: std::fmt::Arguments<'_>) {
+        use std::io::Write;
+        if !self.closed {
+            let mut out = std::io::stdout().lock();
+            self.closed = writeln!(out, "{text}").and_then(|()| out.flush()).is_err();
+        }
+    }
+}
+
+/// Operator commands on stdin, one word a line; bytes that are not UTF-8 or lines too
+/// long are reported and skipped, and stdin closing ends only this reader.
+fn read_operator(mut operator_tx: rtrb::Producer<Operator>) {
+    use std::io::Read;
+    let stdin = std::io::stdin();
+    let mut lock = stdin.lock();
+    let mut buf = Vec::with_capacity(256);
+    loop {
+        buf.clear();
+        match (&mut lock).take(256).read_until(b'\n', &mut buf) {
+            Ok(0) | Err(_) => break,
+            Ok(_) => {}
+        }
+        let line = String::from_utf8_lossy(&buf);
+        let op = match line.trim() {
+            "hold" => Operator::Hold,
+            "resume" => Operator::Resume,
+            "reset" => Operator::Reset,
+            "stop" => Operator::Stop,
+            "" => continue,
+            other => {
+                let shown: String = other.chars().take(40).collect();
+                eprintln!("serve: unknown command `{shown}` (hold, resume, reset, stop)");
+                continue;
+            }
+        };
+        if operator_tx.push(op).is_err() {
+            eprintln!(
+                "serve: too many commands at once; `{}` ignored",
+                line.trim()
+            );
+        }
+    }
 }
 
 fn serve_n<const N: usize>(
@@ -298,21 +356,37 @@ fn serve_n<const N: usize>(
     let period = trajectory.period();
     let dt = scenario.simulation.dt;
     let started = Started::now();
-    let folder = OutputFolder::begin(&args.out)?;
-    let staging = folder.path().to_path_buf();
-    let mut log = SessionLog::create(&staging.join("session.mcap"))?;
-    let link = UdpLink::connect(robot_addr)?;
-    let (mut records_tx, mut records_rx) = rtrb::RingBuffer::<PeriodRecord<N>>::new(1 << 14);
-    let (mut operator_tx, mut operator_rx) = rtrb::RingBuffer::<Operator>::new(64);
-    let config = RuntimeConfig {
+    let mut config = RuntimeConfig::new(
         dt,
-        duration: cycles as Real * period,
-        clock: match args.clock {
+        cycles as Real * period,
+        match args.clock {
             Clock::Robot => ClockMode::Robot,
             Clock::Own => ClockMode::Own,
         },
-        stop_hold_time: scenario.supervisor.hold_ramp_time,
+    );
+    config.stop_hold_time = scenario.supervisor.hold_ramp_time;
+    // everything that can be refused is checked before the robot is contacted: the view's
+    // port, the output folder, the socket
+    let live = match args.view {
+        Some(port) => Some(crate::view::start_live(
+            port,
+            &scenario.name,
+            &cdpr_sim::robot_file::RobotFile::from_robot(&scenario.name, nominal),
+        )?),
+        None => None,
     };
+    let folder = OutputFolder::begin(&args.out)?;
+    let staging = folder.path().to_path_buf();
+    let mut log = SessionLog::create(&staging.join("session.mcap"))?;
+    let link = UdpLink::connect(
+        robot_addr,
+        LinkLimits {
+            cables: N as u8,
+            sequence_window: config.sequence_window,
+        },
+    )?;
+    let (mut records_tx, mut records_rx) = rtrb::RingBuffer::<PeriodRecord<N>>::new(1 << 14);
+    let (operator_tx, mut operator_rx) = rtrb::RingBuffer::<Operator>::new(64);
     let sensing = Sensing::Lengths(LengthEstimator::new(
         scenario.faults.model(nominal),
         EstimatorConfig::default(),
@@ -320,35 +394,35 @@ fn serve_n<const N: usize>(
     let priority = args.priority;
     let wait = Duration::from_secs_f64(args.wait);
     let reference = Desired(trajectory);
-    let thread_stop: &'static AtomicBool = &crate::output::INTERRUPTED;
+    // the session's stop: Ctrl-C, or a failure on this (logging) side
+    let session_stop: &'static AtomicBool = Box::leak(Box::new(AtomicBool::new(false)));
     let (hello_tx, hello_rx) = std::sync::mpsc::channel::<u32>();
     let worker = std::thread::Builder::new()
         .name("cdpr-control".into())
         .spawn(move || {
             // real time first: locking memory takes milliseconds, not to be spent mid-session
             let status = (priority > 0).then(|| enter_realtime(priority));
-            let mut link = link;
-            let first = match link.wait_for_robot(wait) {
+            // everything a period needs is allocated before the robot's first measurement
+            let mut runtime = match Runtime::new(control, link, MonotonicClock, sensing, config) {
+                Ok(r) => r,
+                Err(e) => return (Err(e), status),
+            };
+            let first = match runtime.link_mut().wait_for_robot(wait) {
                 Ok(f) => f,
                 Err(e) => return (Err(e), status),
             };
+            runtime.begin(first);
             let _ = hello_tx.send(first.flags);
             let outcome = run(
-                Session {
-                    control,
-                    link,
-                    sensing,
-                    config,
-                    first,
-                },
+                runtime,
                 &reference,
                 Channels {
                     records: &mut records_tx,
                     operator: &mut operator_rx,
-                    stop: thread_stop,
+                    stop: session_stop,
                 },
             );
-            (outcome, status)
+            (Ok(outcome), status)
         })
         .context("cannot start the control thread")?;
     let sends = match hello_rx.recv() {
@@ -365,46 +439,27 @@ fn serve_n<const N: usize>(
         }
     };
     eprintln!("serve: robot at {robot_addr} sends {sends}; {cycles} cycles of {period} s");
-    // operator commands on stdin, one word a line
-    std::thread::spawn(move || {
-        let stdin = std::io::stdin();
-        for line in stdin.lock().lines() {
-            let Ok(line) = line else { break };
-            let op = match line.trim() {
-                "hold" => Operator::Hold,
-                "resume" => Operator::Resume,
-                "reset" => Operator::Reset,
-                "stop" => Operator::Stop,
-                "" => continue,
-                other => {
-                    eprintln!("serve: unknown command `{other}` (hold, resume, reset, stop)");
-                    continue;
-                }
-            };
-            if operator_tx.push(op).is_err() {
-                eprintln!(
-                    "serve: too many commands at once; `{}` ignored",
-                    line.trim()
-                );
-            }
-        }
-    });
+    std::thread::spawn(move || read_operator(operator_tx));
+    let mut console = Console { closed: false };
     let mut metrics = Metrics::new(dt, period, nominal.gravity_wrench());
-    let live = match args.view {
-        Some(port) => Some(crate::view::start_live(
-            port,
-            &scenario.name,
-            &cdpr_sim::robot_file::RobotFile::from_robot(&scenario.name, nominal),
-        )?),
-        None => None,
-    };
     let live_every = ((1.0 / (40.0 * dt)).round() as u64).max(1);
     let mut logged = 0u64;
+    let mut log_error: Option<anyhow::Error> = None;
     loop {
+        if crate::output::interrupted() {
+            session_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
         let mut any = false;
         while let Ok(r) = records_rx.pop() {
             any = true;
-            log.write(&r)?;
+            // a log that cannot be written stops the session through the hold, never at once
+            if log_error.is_none() {
+                if let Err(e) = log.write(&r) {
+                    eprintln!("serve: {e:#}; holding and ending the session");
+                    log_error = Some(e);
+                    session_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
             if let Some((live, _)) = &live
                 && logged % live_every == 0
             {
@@ -413,7 +468,7 @@ fn serve_n<const N: usize>(
             }
             logged += 1;
             if let Some(done) = metrics.add(&r) {
-                print_cycle(&done);
+                print_cycle(&mut console, &done);
             }
         }
         if worker.is_finished() && records_rx.is_empty() {
@@ -433,34 +488,61 @@ fn serve_n<const N: usize>(
         }
     }
     let cycles_done = metrics.finish(&outcome.control);
-    log.finish()?;
-    let summary = summary_json(scenario, sends, &outcome, &cycles_done, status.as_ref());
-    write_atomic(
+    if let Some(last) = cycles_done.last() {
+        print_cycle(&mut console, last);
+    }
+    if log_error.is_none() {
+        if let Err(e) = log.finish() {
+            eprintln!("serve: {e:#}");
+            log_error = Some(e);
+        }
+    }
+    let mut summary = summary_json(scenario, sends, &outcome, &cycles_done, status.as_ref());
+    if let Some(sup) = summary["supervisor"].as_object_mut()
+        && let serde_json::Value::Object(extra) = metrics.supervision()
+    {
+        sup.extend(extra);
+    }
+    let written = write_atomic(
         &staging.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
-    )?;
+    )
+    .and_then(|()| {
+        manifest::write_study_of(
+            &staging,
+            &started,
+            scenario,
+            cycles,
+            Some(&w0),
+            &[("robot_address", serde_json::json!(robot_addr.to_string()))],
+        )
+    });
     if let Some((live, server)) = live {
         live.finish(&summary);
         let _ = server.join();
     }
-    manifest::write_study_of(
-        &staging,
-        &started,
-        scenario,
-        cycles,
-        Some(&w0),
-        &[("robot_address", serde_json::json!(robot_addr.to_string()))],
-    )?;
-    folder.publish()?;
+    // whatever was logged is published, even after a logging failure
+    let published = written.and_then(|()| folder.publish());
     let state = outcome.control.state();
     let (code, what) = match outcome.ending {
-        Ending::Completed => (0, "completed"),
+        _ if log_error.is_some() => (6, "the session log could not be written: held and ended"),
+        Ending::Completed if state == cdpr_core::supervisor::SupervisorState::Running => {
+            (0, "completed")
+        }
+        Ending::Completed => (2, "completed, but the supervisor is not running"),
         Ending::Watchdog => (3, "the robot went silent: watchdog"),
         Ending::RobotEnded => (4, "the robot ended the session early"),
+        Ending::Fault(_) => (5, "a fault ended the session after the hold"),
         Ending::Interrupted => (130, "interrupted after a hold"),
     };
-    println!(
-        "serve: {what} at t = {:.3} s, supervisor {}; {} measurements, {} lost, {} late, {} out of order; files in {}",
+    let reason = outcome
+        .control
+        .supervisor()
+        .and_then(|s| s.first_fault())
+        .map(|(t, r)| format!(" (first fault: {} at t = {t:.3} s)", r.name()))
+        .unwrap_or_default();
+    console.line(format_args!(
+        "serve: {what} at t = {:.3} s, supervisor {}{reason}; {} measurements, {} lost, {} late, {} out of order; files in {}",
         outcome.last_time,
         state.name(),
         outcome.link.received,
@@ -468,19 +550,20 @@ fn serve_n<const N: usize>(
         outcome.link.late,
         outcome.link.out_of_order,
         args.out.display()
-    );
+    ));
+    published?;
     Ok(code)
 }
 
-fn print_cycle(c: &CycleMetrics) {
-    println!(
+fn print_cycle(console: &mut Console, c: &CycleMetrics) {
+    console.line(format_args!(
         "cycle {:>3}  rms e {:.5} m  max e {:.5} m  effort {:.2} N s  |W| {:.3}",
         c.cycle,
         c.rms_position_error_m,
         c.max_position_error_m,
         c.effort_integral,
         c.final_w_hat_norm
-    );
+    ));
 }
 
 /// Per-cycle metrics of a session, the same as `simulate`'s.
@@ -492,6 +575,16 @@ struct Metrics {
     cycle: u32,
     done: Vec<CycleMetrics>,
     last_weight_norm: Real,
+    /// Where the body was measured when the supervisor first left Running.
+    trip_pose: Option<cdpr_core::math::Pose>,
+    /// Farthest the measured body moved from `trip_pose` after it (m).
+    drift_after_trip: Real,
+    /// Periods whose hold found no admissible tensions.
+    hold_infeasible_periods: u64,
+    /// Periods in Ready, Running, Degraded, Holding.
+    state_periods: [u64; 4],
+    /// Periods whose measurement had the robot's E-stop bit set.
+    estop_periods: u64,
 }
 
 impl Metrics {
@@ -504,6 +597,11 @@ impl Metrics {
             cycle: 1,
             done: Vec::new(),
             last_weight_norm: 0.0,
+            trip_pose: None,
+            drift_after_trip: 0.0,
+            hold_infeasible_periods: 0,
+            state_periods: [0; 4],
+            estop_periods: 0,
         }
     }
 
@@ -524,6 +622,30 @@ impl Metrics {
                 finished = Some(m);
             }
             self.cycle = cycle;
+        }
+        self.state_periods[cdpr_io::runtime::mode_code(r.state) as usize] += 1;
+        if r.robot_flags & cdpr_io::protocol::STATUS_ESTOP != 0 {
+            self.estop_periods += 1;
+        }
+        if !r.hold_feasible {
+            self.hold_infeasible_periods += 1;
+        }
+        if let Some(m) = r
+            .measurement
+            .filter(|m| m.pose.iter().all(|v| v.is_finite()))
+        {
+            let left = matches!(
+                r.state,
+                cdpr_core::supervisor::SupervisorState::Holding
+                    | cdpr_core::supervisor::SupervisorState::Degraded
+            );
+            match self.trip_pose {
+                None if left => self.trip_pose = Some(m.pose),
+                Some(q) => {
+                    self.drift_after_trip = self.drift_after_trip.max((m.pose - q).xy().norm());
+                }
+                None => {}
+            }
         }
         if r.controlled {
             // |W| of the weights that made this period's f_hat
@@ -553,14 +675,29 @@ impl Metrics {
         finished
     }
 
-    fn finish<const N: usize>(mut self, control: &ControlLoop<N>) -> Vec<CycleMetrics> {
+    /// What the supervisor did over the whole session, for summary.json.
+    fn supervision(&self) -> serde_json::Value {
+        let total = self.state_periods.iter().sum::<u64>().max(1) as Real;
+        let share = |i: usize| self.state_periods[i] as Real / total;
+        json!({
+            "state_shares": {
+                "ready": share(0), "running": share(1), "degraded": share(2), "holding": share(3),
+            },
+            "hold_feasible": self.hold_infeasible_periods == 0,
+            "hold_infeasible_periods": self.hold_infeasible_periods,
+            "drift_after_trip_m": self.trip_pose.map(|_| self.drift_after_trip),
+            "estop_periods": self.estop_periods,
+        })
+    }
+
+    fn finish<const N: usize>(&mut self, control: &ControlLoop<N>) -> Vec<CycleMetrics> {
         let w = control.controller().weight_norm();
         self.last_weight_norm = w;
         if !self.acc.is_empty() {
             let acc = std::mem::replace(&mut self.acc, CycleAccumulator::new(self.cycle + 1));
             self.done.push(acc.finish(w));
         }
-        self.done
+        self.done.clone()
     }
 }
 
@@ -579,8 +716,16 @@ fn summary_json<const N: usize>(
         "scenario": scenario.name,
         "description": scenario.description,
         "cables": N,
-        "complete": o.ending == Ending::Completed,
-        "ending": format!("{:?}", o.ending).to_lowercase(),
+        // ran its duration and ended with the law in the loop
+        "complete": o.ending == Ending::Completed && o.control.state().is_controlling(),
+        "ending": o.ending.name(),
+        "ending_reason": match o.ending {
+            Ending::Fault(r) => Some(r.name()),
+            Ending::Watchdog => Some("watchdog"),
+            _ => None,
+        },
+        "clock_fault": o.clock_fault.map(|f| f.to_string()),
+        "robot_period_s": o.robot_period,
         "sends": sends,
         "periods": o.periods,
         "last_time_s": o.last_time,
@@ -593,6 +738,7 @@ fn summary_json<const N: usize>(
             "tripped_at_s": first.map(|f| f.0),
             "reason": first.map(|f| f.1.name()),
             "failed_cables": sup.map(|s| s.failed_cables().numbers().collect::<Vec<_>>()).unwrap_or_default(),
+            "transitions_dropped": sup.map(|s| s.transitions_dropped()),
             "transitions": sup.map(|s| s.transitions().map(|t| json!({
                 "time_s": t.time, "from": t.from.name(), "to": t.to.name(), "reason": t.reason.name(),
             })).collect::<Vec<_>>()).unwrap_or_default(),
@@ -604,6 +750,9 @@ fn summary_json<const N: usize>(
             "late": o.link.late,
             "out_of_order": o.link.out_of_order,
             "malformed": o.link.malformed,
+            "wrong_cables": o.link.wrong_cables,
+            "sequence_jumps": o.link.sequence_jumps,
+            "transient_errors": o.link.transient_errors,
             "missing_periods": o.link.missing,
         },
         "timing": {
@@ -612,6 +761,8 @@ fn summary_json<const N: usize>(
             "compute": p(&t.compute_us),
             "round_trip": p(&t.round_trip_us),
             "deadline_misses": t.deadline_misses,
+            "late_commands_by_echo": t.late_by_echo,
+            "first_compute": t.first_compute_us,
         },
         "realtime": {
             "sched_fifo": status.map(|s| s.fifo.is_ok()),

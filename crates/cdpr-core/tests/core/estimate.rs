@@ -88,6 +88,8 @@ fn inconsistent_lengths_are_refused_and_trip_the_supervisor() {
             0.0,
         )),
         measured_tensions: None,
+        applied_tensions: None,
+        estop: false,
         desired: DesiredState {
             pose: q,
             ..Default::default()

@@ -39,6 +39,8 @@ fn input<const N: usize>(
         dt: DT,
         measurement: m.map(|m| TimedMeasurement::new(m, t)),
         measured_tensions: measured,
+        applied_tensions: None,
+        estop: false,
         desired: DesiredState {
             pose: desired,
             ..Default::default()
@@ -410,6 +412,164 @@ fn lost_cable_degrades_a_redundant_robot_and_is_reported_on_a_minimal_one() {
         !r.hold_feasible,
         "three cables of the paper robot cannot hold its body"
     );
+    // the lost cable is sent tau_min from the trip on (it was sent its old 40 N before)
+    for k in 0..=60 {
+        c.step(
+            &input(t0 + k as f64 * DT, Some(at(pose0())), None, pose0()),
+            &mut out,
+        );
+        assert_eq!(out.tensions[0], 5.0, "period {k} after the loss");
+    }
+}
+
+/// A NaN in one load-cell reading is a broken sensor (`non_finite_measurement`), never a
+/// lost cable: `!(t >= slack)` used to be true for NaN and declared the cable failed.
+#[test]
+fn a_nan_tension_reading_is_not_a_lost_cable() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    let mut reading = out.tensions;
+    reading[1] = f64::NAN;
+    let r = c.step(
+        &input(t0, Some(at(pose0())), Some(reading), pose0()),
+        &mut out,
+    );
+    assert_eq!(r.tripped, Some(FaultReason::NonFiniteMeasurement));
+    assert!(r.failed_cables.is_empty());
+    assert!(r.hold_feasible);
+}
+
+/// The watchdog watches in every state: a robot silent (or sending only NaN poses) while
+/// Ready or Holding trips `watchdog` once, after `watchdog_periods` (it used to run only
+/// while Running, so a held robot could fall silent unnoticed).
+#[test]
+fn the_watchdog_runs_in_every_state() {
+    // Holding, silent
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    c.request_hold(t0);
+    let mut trips = Vec::new();
+    for k in 0..20 {
+        let m = (k < 3).then(|| at(pose0()));
+        let r = c.step(&input(t0 + k as f64 * DT, m, None, pose0()), &mut out);
+        trips.extend(r.tripped.map(|t| (k, t)));
+    }
+    // last arrival at k = 2; more than 5.5 periods later is k = 8
+    assert_eq!(trips, vec![(8, FaultReason::Watchdog)]);
+    assert_eq!(c.state(), SupervisorState::Holding);
+    let last = c
+        .supervisor()
+        .unwrap()
+        .transitions()
+        .last()
+        .copied()
+        .unwrap();
+    assert_eq!(
+        (last.from, last.to, last.reason),
+        (
+            SupervisorState::Holding,
+            SupervisorState::Holding,
+            FaultReason::Watchdog
+        )
+    );
+    // Ready, NaN poses only after the first
+    let mut c = control(CableRobot::paper(), ControllerConfig::paper());
+    let mut trips = Vec::new();
+    for k in 0..20 {
+        let m = if k == 0 {
+            at(pose0())
+        } else {
+            at(Pose::new(f64::NAN, 0.4, 0.0))
+        };
+        let r = c.step(&input(k as f64 * DT, Some(m), None, pose0()), &mut out);
+        trips.extend(r.tripped.map(|t| (k, t)));
+    }
+    assert_eq!(trips, vec![(6, FaultReason::Watchdog)]);
+    assert_eq!(c.state(), SupervisorState::Holding);
+}
+
+/// The robot's E-stop holds from Ready, Running and Degraded at once, and is recorded once
+/// while it stays pressed.
+#[test]
+fn the_estop_holds_from_every_state() {
+    let estop = |t: f64| PeriodInput {
+        estop: true,
+        ..input::<4>(t, Some(at(pose0())), None, pose0())
+    };
+    let mut c = control(CableRobot::paper(), ControllerConfig::paper());
+    let mut out = PeriodOutput::default();
+    let r = c.step(&estop(0.0), &mut out);
+    assert_eq!(
+        (r.tripped, r.state),
+        (Some(FaultReason::Estop), SupervisorState::Holding)
+    );
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    for k in 0..10 {
+        let r = c.step(&estop(t0 + k as f64 * DT), &mut out);
+        assert_eq!(r.tripped.is_some(), k == 0, "period {k}");
+        assert!(!r.controlled);
+    }
+    let estops = c
+        .supervisor()
+        .unwrap()
+        .transitions()
+        .filter(|t| t.reason == FaultReason::Estop)
+        .count();
+    assert_eq!(estops, 1);
+}
+
+/// The start ramp: a loop that held the body in Ready passes from that hold to the law's
+/// command linearly over `start_ramp_time`, so the first command of the law never drops
+/// the body to the lowest tensions; a loop started at once (the simulator's) has no ramp.
+#[test]
+fn the_law_takes_over_from_ready_along_the_start_ramp() {
+    let mut c = control(CableRobot::paper(), ControllerConfig::paper());
+    let mut out = PeriodOutput::default();
+    c.step(&input(0.0, Some(at(pose0())), None, pose0()), &mut out);
+    let hold = out.tensions;
+    c.start(DT);
+    let ramp = SupervisorConfig::default().start_ramp_time;
+    let mut first = None;
+    for k in 1..=600 {
+        let t = k as f64 * DT;
+        let r = c.step(&input(t, Some(at(pose0())), None, pose0()), &mut out);
+        assert!(r.controlled);
+        first.get_or_insert(out.tensions);
+        if k == 300 {
+            // the law alone would command its lowest tensions here (no error, no weights)
+            assert!(
+                out.tensions.min() > 5.0 + 0.3 * (hold.min() - 5.0),
+                "{out:?}"
+            );
+        }
+    }
+    let first = first.unwrap();
+    assert!(
+        (first - hold).amax() < 0.01 * hold.amax(),
+        "{first} vs {hold}"
+    );
+    assert!(ramp > 0.0);
+    // after the ramp, the law's own command
+    let (_, plain, _) = running(CableRobot::paper(), 600);
+    assert!(
+        (out.tensions - plain.tensions).amax() < 1e-9,
+        "{} vs {}",
+        out.tensions,
+        plain.tensions
+    );
+}
+
+/// The transition log keeps the first 16 and counts the rest.
+#[test]
+fn the_transition_log_counts_what_it_drops() {
+    let (mut c, mut out, t0) = running(CableRobot::paper(), 10);
+    for k in 0..12 {
+        let t = t0 + k as f64 * 0.01;
+        c.request_hold(t);
+        c.step(&input(t, Some(at(pose0())), None, pose0()), &mut out);
+        c.resume(t + 0.005);
+    }
+    let s = c.supervisor().unwrap();
+    assert_eq!(s.transitions().count(), 16);
+    assert_eq!(s.transitions_dropped(), 1 + 2 * 12 - 16);
 }
 
 /// A saved loop replays bit for bit from its state.
@@ -570,6 +730,8 @@ fn an_assistance_wrench_is_added_and_clipped_to_the_remark_5_bound() {
             valid_at: 0.0,
         }),
         measured_tensions: None,
+        applied_tensions: None,
+        estop: false,
         desired: DesiredState {
             pose,
             velocity: Twist::zeros(),

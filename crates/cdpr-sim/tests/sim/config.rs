@@ -228,14 +228,29 @@ fn weights_nan_first_row_is_refused_and_bom_accepted() {
     assert_eq!(ok.len(), 2);
 }
 
-/// Files of v0.1 load unchanged and mean the same: every key of a scenario as v0.1 wrote it
-/// (`scenario show sim2`, uncommented) is sim2 exactly, and v0.1's printed robot file is
-/// the paper's robot. The configurations now come from the core's own (de)serialisation, so
-/// this pins the file format across that change.
+/// Files of v0.1 load unchanged and mean the same, but for the one key v0.3 removed:
+/// every key of a scenario as v0.1 wrote it (`scenario show sim2`, uncommented) is sim2
+/// exactly, and v0.1's printed robot file is the paper's robot. The configurations come
+/// from the core's own (de)serialisation, so this pins the file format across that change.
+/// `[link] watchdog_periods` silently replaced the supervisor's watchdog in serve (v0.2);
+/// it is now refused with a sentence that names the key to use instead.
 #[test]
 fn v0_1_files_load_unchanged() {
     let dir = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/sim/v0.1"));
-    let every = Scenario::resolve(&dir.join("every-key.toml").display().to_string()).unwrap();
+    let original = dir.join("every-key.toml").display().to_string();
+    let e = Scenario::resolve(&original).unwrap_err().to_string();
+    assert!(
+        e.contains("link.watchdog_periods") && e.contains("supervisor.watchdog_periods"),
+        "{e}"
+    );
+    let text = std::fs::read_to_string(&original)
+        .unwrap()
+        .replace("watchdog_periods = 20\n", "");
+    let scratch = std::env::temp_dir().join(format!("cdpr-v01-{}", std::process::id()));
+    std::fs::create_dir_all(&scratch).unwrap();
+    let file = scratch.join("every-key.toml");
+    std::fs::write(&file, text).unwrap();
+    let every = Scenario::resolve(&file.display().to_string()).unwrap();
     let sim2 = Scenario::builtin("sim2").unwrap();
     assert_eq!(every.controller, sim2.controller);
     assert_eq!(every.supervisor, sim2.supervisor);
