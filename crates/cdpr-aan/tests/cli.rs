@@ -353,11 +353,41 @@ impl Plant {
     }
 }
 
+/// sim1 for the loopback tests: no start ramp (so serve agrees with `simulate`, which
+/// starts without Ready) and a 50-period watchdog (a test machine busy with other tests
+/// was seen to delay the plant's datagrams by 30 ms; a lab robot is served with the
+/// 5-period default). The silent-robot test uses its own.
+fn loopback_scenario(dir: &std::path::Path) -> std::path::PathBuf {
+    loopback_with_watchdog(dir, 50)
+}
+
+fn loopback_with_watchdog(dir: &std::path::Path, periods: u32) -> std::path::PathBuf {
+    let o = cdpr(&["scenario", "show", "sim1"]);
+    assert!(o.status.success());
+    let mut text = String::from_utf8(o.stdout).unwrap();
+    text.push_str(&format!(
+        "\n[supervisor]\nstart_ramp_time = 0.0\nwatchdog_periods = {periods}\n"
+    ));
+    let path = dir.join("sim1-loopback.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
 fn serve(addr: &str, out: &std::path::Path, extra: &[&str]) -> (Option<i32>, serde_json::Value) {
+    let scenario = loopback_scenario(out.parent().unwrap());
+    serve_scenario(scenario.to_str().unwrap(), addr, out, extra)
+}
+
+fn serve_scenario(
+    scenario: &str,
+    addr: &str,
+    out: &std::path::Path,
+    extra: &[&str],
+) -> (Option<i32>, serde_json::Value) {
     let o = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
         .args([
             "serve",
-            "sim1",
+            scenario,
             "--robot",
             addr,
             "--out",
@@ -453,19 +483,33 @@ fn serve_estimates_the_pose_from_cable_lengths() {
     assert!((a - b).abs() <= AGREEMENT * a, "{a} vs {b}");
 }
 
-/// A robot that goes silent at 1.5 s trips the watchdog 20 periods later; serve records it
-/// and exits with code 3.
+/// A robot that goes silent at 1.5 s trips the watchdog 20 wall-clock periods later (it
+/// took about 32 ms in v0.2, each missing period waiting 1.5 periods); serve holds, sends
+/// END after the ramp and exits with code 3.
 #[test]
 fn a_silent_robot_trips_the_watchdog_and_serve_exits_3() {
     let dir = scratch("serve-silent");
+    let scenario = loopback_with_watchdog(&dir, 20);
     let plant = Plant::start("sim1", &["--cycles", "3", "--drop-after", "1.5"]);
-    let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "3"]);
+    let (code, s) = serve_scenario(
+        scenario.to_str().unwrap(),
+        &plant.addr,
+        &dir.join("session"),
+        &["--cycles", "3"],
+    );
     plant.finish();
     assert_eq!(code, Some(3), "{s}");
     assert_eq!(s["supervisor"]["reason"], "watchdog");
     assert_eq!(s["ending"], "watchdog");
     let t = s["supervisor"]["tripped_at_s"].as_f64().unwrap();
     assert!((1.5..=1.5 + 0.0215).contains(&t), "tripped at {t}");
+    // the hold ramp (50 ms) ran before END
+    let last = s["last_time_s"].as_f64().unwrap();
+    assert!(
+        last - t >= 0.05 - 1e-3,
+        "ended {} s after the trip",
+        last - t
+    );
 }
 
 /// 5% of the measurements lost on the way: ridden through, the loss counted.
@@ -496,11 +540,104 @@ fn a_cable_break_in_the_emulator_is_detected_from_measured_tensions() {
     let plant = Plant::start(scenario.to_str().unwrap(), &["--cycles", "1"]);
     let (code, s) = serve(&plant.addr, &dir.join("session"), &["--cycles", "1"]);
     plant.finish();
-    assert_eq!(code, Some(0), "{s}");
+    // it ran its cycle, but ended holding: exit 2, not "complete"
+    assert_eq!(code, Some(2), "{s}");
+    assert_eq!(s["complete"], false);
     assert_eq!(s["supervisor"]["reason"], "cable_lost");
     assert_eq!(s["supervisor"]["failed_cables"], serde_json::json!([2]));
     let t = s["supervisor"]["tripped_at_s"].as_f64().unwrap();
     assert!((1.5..=1.503).contains(&t), "tripped at {t}");
+    // three cables cannot hold the paper's body: said, with how far it moved
+    assert_eq!(s["supervisor"]["hold_feasible"], false, "{s}");
+    assert!(s["supervisor"]["drift_after_trip_m"].as_f64().unwrap() > 0.0);
+    assert!(s["supervisor"]["state_shares"]["holding"].as_f64().unwrap() > 0.4);
+}
+
+/// What the logging side meets never stops control without the hold and END: a closed
+/// stdout (`serve | head -1`) is ignored and the session is published; a taken `--view`
+/// port is refused before the robot hears a hello; a line of stdin that is not UTF-8 does
+/// not disable the `stop` that follows it.
+#[test]
+fn logging_side_failures_do_not_stop_control() {
+    use std::io::Write;
+    let dir = scratch("serve-edges");
+    let scenario = loopback_scenario(&dir);
+    // stdout closed at once
+    let plant = Plant::start("sim1", &["--cycles", "1"]);
+    let out = dir.join("closed-stdout");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args(["serve", scenario.to_str().unwrap(), "--robot", &plant.addr])
+        .args(["--out", out.to_str().unwrap(), "--cycles", "1"])
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let status = child.wait().unwrap();
+    plant.finish();
+    assert_eq!(status.code(), Some(0));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ending"], "completed");
+    // --view on a port already taken: refused, and the robot never contacted
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    let plant = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args(["plant", "sim1", "--listen", "127.0.0.1:0", "--wait", "3"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut plant = plant;
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(plant.stdout.take().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("plant listening on ")
+        .unwrap()
+        .to_string();
+    let o = cdpr(&[
+        "serve",
+        scenario.to_str().unwrap(),
+        "--robot",
+        &addr,
+        "--out",
+        dir.join("taken").to_str().unwrap(),
+        "--view",
+        &port,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let plant = plant.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&plant.stderr);
+    assert!(err.contains("no controller said hello"), "{err}");
+    assert!(!dir.join("taken").exists());
+    drop(taken);
+    // bytes that are not UTF-8, then stop: interrupted after the hold (130)
+    let plant = Plant::start("sim1", &["--cycles", "3"]);
+    let out = dir.join("stdin");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args(["serve", scenario.to_str().unwrap(), "--robot", &plant.addr])
+        .args(["--out", out.to_str().unwrap(), "--cycles", "3"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut stdin = child.stdin.take().unwrap();
+    stdin.write_all(b"\xff\xfe\x80 hold?\nstop\n").unwrap();
+    let status = child.wait().unwrap();
+    drop(stdin);
+    plant.finish();
+    assert_eq!(status.code(), Some(130));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["ending"], "interrupted");
+    assert!(s["last_time_s"].as_f64().unwrap() < 8.0);
 }
 
 /// `--clock own`: serve ticks on its own deadlines against the robot's clock; the two clocks
@@ -1106,4 +1243,91 @@ fn reproduce_report_says_what_each_verdict_compared() {
         assert!(out.join(f).is_file(), "{f}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The robot side of docs/protocol.md, copied from the page as it stands: it compiles with
+/// `cc -std=c11 -Wall -Werror`, and against `serve` it keeps sync through late commands
+/// (every 50th period it does not wait for its command, which then arrives late and is
+/// applied a period later): no trip, the session completes, both sides count the late
+/// commands. The v0.2 example did not compile and lost sync for good at the first late one.
+#[test]
+fn a_robot_side_from_the_docs_keeps_sync() {
+    use std::io::BufRead;
+    let dir = scratch("c-robot");
+    let doc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/protocol.md"
+    ))
+    .unwrap();
+    let code: String = doc
+        .split("```c\n")
+        .nth(1)
+        .and_then(|rest| rest.split("\n```").next())
+        .expect("a ```c block in docs/protocol.md")
+        .to_string();
+    let source = dir.join("cdpr_robot.c");
+    std::fs::write(&source, code + "\n").unwrap();
+    let binary = dir.join("cdpr_robot");
+    let cc = Command::new("cc")
+        .args(["-std=c11", "-Wall", "-Werror", "-O2", "-o"])
+        .arg(&binary)
+        .arg(&source)
+        .output()
+        .expect("a C compiler `cc` (gcc or clang)");
+    assert!(
+        cc.status.success(),
+        "{}",
+        String::from_utf8_lossy(&cc.stderr)
+    );
+    // a still gait at the robot's pose
+    let mut csv = String::from("t,x,y,phi\n");
+    for i in 0..=8 {
+        csv.push_str(&format!("{},0.23,0.37,0.31\n", i as f64 * 0.125));
+    }
+    std::fs::write(dir.join("still.csv"), csv).unwrap();
+    let scenario = dir.join("still.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"still\"\ncycles = 2\n[trajectory]\nkind = \"csv\"\npath = \"still.csv\"\n[supervisor]\nwatchdog_periods = 50\n",
+    )
+    .unwrap();
+    let mut robot = Command::new(&binary)
+        .args(["0", "10000", "0.23", "0.37", "0.31", "--impatient", "50"])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut stdout = std::io::BufReader::new(robot.stdout.take().unwrap());
+    let mut line = String::new();
+    stdout.read_line(&mut line).unwrap();
+    let addr = line
+        .trim()
+        .strip_prefix("robot listening on ")
+        .unwrap()
+        .to_string();
+    let (code, s) = serve_scenario(scenario.to_str().unwrap(), &addr, &dir.join("session"), &[]);
+    let mut last = String::new();
+    stdout.read_line(&mut last).unwrap();
+    let status = robot.wait().unwrap();
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(
+        s["supervisor"]["transitions"].as_array().unwrap().len(),
+        1,
+        "{s}"
+    );
+    assert!(status.success() && last.starts_with("robot: END"), "{last}");
+    let robot_late: u64 = last
+        .split(", ")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    // about 40 impatient periods; in some the answer was already there
+    assert!(robot_late >= 10, "{last}");
+    assert!(
+        s["timing"]["late_commands_by_echo"].as_u64().unwrap() >= 10,
+        "{s}"
+    );
 }

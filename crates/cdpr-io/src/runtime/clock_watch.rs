@@ -1,10 +1,13 @@
 //! The robot's clock, watched against the PC's monotonic clock.
 //!
 //! Every measurement carries `robot_time_ns`, its time of validity on the robot's clock.
-//! Between two accepted measurements the robot clock must advance about as much as the PC
-//! clock did between their arrivals. [`ClockWatch`] finds, each as a [`ClockFault`]:
-//! - a **step**: the two advances differ by more than `clock_step_bound` (a robot clock
-//!   set forward or back, or a forged stamp);
+//! The difference `arrival - robot time` (the offset of the two clocks plus the delay on the
+//! way) can grow by any delay (a busy network, a stalled sender, a stalled receiver) but it
+//! can never shrink below the smallest delay. [`ClockWatch`] finds, each as a [`ClockFault`]:
+//! - a **step**: a measurement that arrived more than `clock_step_bound` *before* the
+//!   smallest delay allows (the robot clock jumped forward, or a forged stamp), or a robot
+//!   time more than `clock_step_bound` behind the previous one (it jumped back). A late
+//!   arrival is no clock fault (the watchdog and the measurement age judge lateness);
 //! - a **frozen** clock: the sequence advances, the robot time does not, for more than
 //!   `FROZEN_LIMIT` measurements in a row;
 //! - a **period** other than the loop's: over the first [`PERIOD_SAMPLES`] sequence steps
@@ -73,7 +76,13 @@ pub struct ClockWatch {
     frozen: u32,
     period: Option<Real>,
     offset: Option<Real>,
+    /// The smallest `arrival - robot time` seen (s), rising slowly (a robot clock slower
+    /// than the PC's) with time constant [`BASELINE_TIME_CONSTANT`].
+    baseline: Option<Real>,
 }
+
+/// How fast the smallest-delay baseline follows offsets above it (s).
+pub const BASELINE_TIME_CONSTANT: Real = 10.0;
 
 impl ClockWatch {
     /// A watch for a loop of period `dt` (s).
@@ -87,6 +96,7 @@ impl ClockWatch {
             frozen: 0,
             period: None,
             offset: None,
+            baseline: None,
         }
     }
 
@@ -114,9 +124,11 @@ impl ClockWatch {
             robot_ns,
             arrival_ns,
         };
+        let offset = (arrival_ns as i128 - robot_ns as i128) as Real * 1e-9;
         let Some(last) = self.last else {
             self.first = Some(now);
             self.last = Some(now);
+            self.baseline = Some(offset);
             return Ok(());
         };
         let d_robot = (robot_ns as i128 - last.robot_ns as i128) as Real * 1e-9;
@@ -136,9 +148,17 @@ impl ClockWatch {
             return Ok(());
         }
         self.frozen = 0;
-        if (d_robot - d_wall).abs() > self.step_bound {
-            return Err(ClockFault::Step(d_robot - d_wall));
+        let baseline = self.baseline.unwrap_or(offset);
+        if offset < baseline - self.step_bound {
+            // arrived before it could have: the robot clock jumped ahead
+            return Err(ClockFault::Step(baseline - offset));
         }
+        self.baseline = Some(if offset < baseline {
+            offset
+        } else {
+            let alpha = 1.0 - (-d_wall.max(0.0) / BASELINE_TIME_CONSTANT).exp();
+            baseline + (offset - baseline) * alpha
+        });
         if self.period.is_none() {
             if let Some(first) = self.first {
                 let steps = sequence.wrapping_sub(first.sequence);
@@ -169,5 +189,34 @@ impl ClockWatch {
         };
         self.offset = Some(offset);
         robot_time + offset
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sender or receiver stalled for 30 ms, then a burst of the datagrams that waited:
+    /// late, not a clock fault (the symmetric "advances differ" rule of a first draft
+    /// tripped here on a loaded test machine). A forward jump of the same 30 ms is one.
+    #[test]
+    fn a_stall_and_burst_is_no_clock_fault_but_a_forward_jump_is() {
+        let ms = 1_000_000u64;
+        let mut w = ClockWatch::new(1e-3, 0.02, 0.05);
+        for k in 0..200u64 {
+            // datagrams 100..130 wait and arrive together at 130 ms (+0.05 ms each)
+            let arrival = if (100..130).contains(&k) {
+                130 * ms + (k - 100) * 50_000
+            } else {
+                k * ms
+            };
+            assert_eq!(w.observe(k as u32, k * ms, arrival), Ok(()), "k = {k}");
+        }
+        assert_eq!(w.period(), Some(1e-3));
+        let jump = w.observe(200, 200 * ms + 30 * ms, 200 * ms);
+        assert!(
+            matches!(jump, Err(ClockFault::Step(s)) if (s - 0.03).abs() < 1e-6),
+            "{jump:?}"
+        );
     }
 }
