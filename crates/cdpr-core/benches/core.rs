@@ -88,6 +88,24 @@ fn redundant(c: &mut Criterion) {
             .tensions
         })
     });
+    // the worst case the control thread meets at a fault: a torque-only command no
+    // admissible tensions realise, cold (every iteration and damping try spent)
+    let torque = Wrench::new(0.0, 0.0, 500.0);
+    c.bench_function("tension_distribution_bounded_n6_infeasible", |b| {
+        b.iter(|| {
+            k = (k + 1) % 100;
+            distribute_excluding(
+                black_box(&kin6[k]),
+                black_box(&torque),
+                5.0,
+                400.0,
+                TensionMethod::Bounded,
+                CableSet::EMPTY,
+                None,
+            )
+            .is_err()
+        })
+    });
     let mut factor = TensionFactor::new();
     c.bench_function("tension_factor_n4", |b| {
         b.iter(|| {

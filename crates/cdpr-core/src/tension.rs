@@ -464,19 +464,66 @@ impl WarmStart {
     }
 }
 
-/// Relative residual `|A tau - b| / (1 + |b|)` at which [`least_norm_tensions`] stops: the
-/// active set is exact once found, so the residual reaches round-off (about 1e-14 for the
-/// paper's robot); 1e-11 leaves three orders of magnitude for ill-conditioned poses.
-pub const QP_RESIDUAL_TOLERANCE: Real = 1e-11;
+/// The budget and tolerances of the least-norm tension programme ([`least_norm_tensions`]),
+/// one struct as Clarabel's `DefaultSettings`, each value with the reason it was chosen.
+/// The budget bounds the worst case of a solve, which runs inside the 1 ms control period:
+/// `max_iterations * max_step_tries` evaluations of a 3 x N product and a 3 x 3 inverse.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct QpSettings {
+    /// Semismooth Newton iterations before [`TensionError::NotConverged`]: a cold solve of
+    /// the example robots takes 3-15, a warm one 1-3 (measured by the tests), so 50 leaves
+    /// a margin of three.
+    pub max_iterations: usize,
+    /// Damping increases (x10 each) tried per iteration before the step counts as having
+    /// no ascent left: from `1e-9 trace(A A^T)` ten tries reach a plain gradient step.
+    pub max_step_tries: usize,
+    /// Relative residual `|A tau - b| / (1 + |b|)` at which it stops: the active set is
+    /// exact once found, so the residual reaches round-off (about 1e-14 for the paper's
+    /// robot); 1e-11 leaves three orders of magnitude for ill-conditioned poses.
+    pub residual_tolerance: Real,
+    /// Largest dual multiplier norm, relative to `1 + min(tau_max, 1e6)`, before the dual
+    /// counts as unbounded: feasible programmes of these robots stay below 1e3 times it,
+    /// diverging ones pass 1e12 within tens of steps.
+    pub divergence: Real,
+}
 
-/// Largest dual multiplier norm, relative to `1 + min(tau_max, 1e6)`, before the dual counts
-/// as unbounded (the programme infeasible): feasible programmes of this robot stay below
-/// 1e3 times it, diverging ones pass 1e12 within tens of steps.
-pub const QP_DIVERGENCE: Real = 1e12;
+impl QpSettings {
+    /// The values above.
+    pub const DEFAULT: Self = Self {
+        max_iterations: 50,
+        max_step_tries: 10,
+        residual_tolerance: 1e-11,
+        divergence: 1e12,
+    };
+}
 
-/// Most semismooth Newton iterations of [`least_norm_tensions`] before it reports
-/// [`TensionError::NotConverged`]. A cold solve takes 3-15, a warm one 1-3.
-pub const QP_MAX_ITERATIONS: usize = 500;
+impl Default for QpSettings {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// `tau` in `[lo, hi]` with `A tau = b` has no solution when some direction `y` has
+/// `y . b > max over the box of y . A tau = sum_i max(lo_i c_i, hi_i c_i)`, `c = A^T y`
+/// (Farkas' lemma for a box): a diverging dual's direction is such a `y`. Returns whether
+/// `lambda`'s direction certifies that, with a relative margin of 1e-9.
+fn certifies_infeasible<const N: usize>(
+    a: &StructureMatrix<N>,
+    b: &Wrench,
+    lo: &Tensions<N>,
+    hi: &Tensions<N>,
+    lambda: &Wrench,
+) -> bool {
+    let n = lambda.norm();
+    if !(n > 0.0 && n.is_finite()) {
+        return false;
+    }
+    let y = lambda / n;
+    let c = a.transpose() * y;
+    let reach: Real = (0..N).map(|i| (lo[i] * c[i]).max(hi[i] * c[i])).sum();
+    let scale = 1.0 + b.norm() + hi.amax() * c.amax();
+    y.dot(b) > reach + 1e-9 * scale
+}
 
 /// [`least_norm_tensions`] starting from `warm` (a previous call's multipliers, updated in
 /// place on success; cold: the unconstrained least-norm multipliers).
@@ -486,6 +533,21 @@ pub fn least_norm_tensions_warm<const N: usize>(
     lo: &Tensions<N>,
     hi: &Tensions<N>,
     warm: &mut WarmStart,
+) -> Result<Tensions<N>, TensionError> {
+    least_norm_tensions_with(a, b, lo, hi, warm, &QpSettings::DEFAULT)
+}
+
+/// [`least_norm_tensions_warm`] with its own [`QpSettings`]. A solve that stops without
+/// converging reports [`TensionError::Infeasible`] only when the dual's direction proves
+/// it (a Farkas certificate), else [`TensionError::NotConverged`]; the supervisor holds on
+/// either.
+pub fn least_norm_tensions_with<const N: usize>(
+    a: &StructureMatrix<N>,
+    b: &Wrench,
+    lo: &Tensions<N>,
+    hi: &Tensions<N>,
+    warm: &mut WarmStart,
+    settings: &QpSettings,
 ) -> Result<Tensions<N>, TensionError> {
     let min = lo.min();
     let max = hi.max();
@@ -499,7 +561,7 @@ pub fn least_norm_tensions_warm<const N: usize>(
         _ => inv * b,
     };
     let scale = gram.trace();
-    let tol = QP_RESIDUAL_TOLERANCE * (1.0 + b.norm());
+    let tol = settings.residual_tolerance * (1.0 + b.norm());
     let eval = |lambda: &Wrench| {
         let v = a.transpose() * lambda;
         let tau = v.zip_zip_map(lo, hi, |v, l, h| v.max(l).min(h));
@@ -511,7 +573,7 @@ pub fn least_norm_tensions_warm<const N: usize>(
     // Levenberg-Marquardt damping mu: large mu is a safe gradient step on the concave dual,
     // small mu the exact Newton step once the free set has rank 3.
     let mut mu = 1e-9 * scale;
-    for _ in 0..QP_MAX_ITERATIONS {
+    for _ in 0..settings.max_iterations {
         let residual = b - a * tau;
         if residual.norm() <= tol + 1e-13 * scale.sqrt() * tau.norm() {
             warm.0 = Some(lambda);
@@ -525,7 +587,7 @@ pub fn least_norm_tensions_warm<const N: usize>(
             }
         }
         let mut accepted = false;
-        for _ in 0..40 {
+        for _ in 0..settings.max_step_tries {
             let step = match inverse_gram(&(h + Matrix3::identity() * mu)) {
                 Some(hinv) => hinv * residual,
                 None => residual / mu,
@@ -543,17 +605,19 @@ pub fn least_norm_tensions_warm<const N: usize>(
             mu *= 10.0;
         }
         if !accepted
-            || !(lambda.norm() < QP_DIVERGENCE * (1.0 + max.abs().min(1e6)))
+            || !(lambda.norm() < settings.divergence * (1.0 + max.abs().min(1e6)))
             || !g.is_finite()
         {
-            // the dual is unbounded (diverging multipliers) or has no ascent left: the
-            // programme has no feasible point
-            warm.reset();
-            return Err(TensionError::Infeasible { min, max });
+            // the dual is unbounded (diverging multipliers) or has no ascent left
+            break;
         }
     }
     warm.reset();
-    Err(TensionError::NotConverged {
-        iterations: QP_MAX_ITERATIONS,
-    })
+    if certifies_infeasible(a, b, lo, hi, &lambda) {
+        Err(TensionError::Infeasible { min, max })
+    } else {
+        Err(TensionError::NotConverged {
+            iterations: settings.max_iterations,
+        })
+    }
 }

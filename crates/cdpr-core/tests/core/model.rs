@@ -452,3 +452,27 @@ fn short_numbers_stay_short_and_exact_enough() {
         assert_eq!(Short(x).to_string(), text, "{x:e}");
     }
 }
+
+/// The bounded programme's real-time budget: a torque-only command that no admissible
+/// tensions of the 6-cable robot realise ends within [`QpSettings::DEFAULT`]'s 50 x 10
+/// evaluations and is reported `Infeasible` with a Farkas certificate (v0.2 spent up to
+/// 500 x 40 tries, 1.3 ms here, and called a failed line search infeasible without proof);
+/// a feasible command still converges in a few iterations.
+#[test]
+fn an_infeasible_command_is_certified_within_the_budget() {
+    use cdpr_core::tension::{QpSettings, TensionError, WarmStart, least_norm_tensions_with};
+    let robot = CableRobot::six_cable_example();
+    let kin = robot.kinematics(&Pose::new(0.23, 0.37, 0.31)).unwrap();
+    let a = kin.jacobian.transpose();
+    let (lo, hi) = (Tensions::<6>::repeat(5.0), Tensions::<6>::repeat(400.0));
+    let torque = Wrench::new(0.0, 0.0, 500.0);
+    let r = least_norm_tensions_with(&a, &torque, &lo, &hi, &mut WarmStart::default(), &QpSettings::DEFAULT);
+    assert!(matches!(r, Err(TensionError::Infeasible { .. })), "{r:?}");
+    let hold = -robot.gravity_wrench();
+    // a feasible programme stopped before it converged is not called infeasible
+    let none = QpSettings { max_iterations: 0, ..QpSettings::DEFAULT };
+    let r = least_norm_tensions_with(&a, &hold, &lo, &hi, &mut WarmStart::default(), &none);
+    assert!(matches!(r, Err(TensionError::NotConverged { iterations: 0 })), "{r:?}");
+    let three = QpSettings { max_iterations: 15, ..QpSettings::DEFAULT };
+    assert!(least_norm_tensions_with(&a, &hold, &lo, &hi, &mut WarmStart::default(), &three).is_ok());
+}
