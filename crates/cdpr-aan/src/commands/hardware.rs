@@ -219,7 +219,9 @@ fn plant_n<const N: usize>(
         match link.receive_command(k as u32, Duration::from_nanos(left))? {
             Some(c) => {
                 command = Tensions::<N>::from_fn(|i, _| c.tensions[i]);
-                running = c.mode == 1;
+                // the trajectory advances while the law is in the loop, as in the simulator
+                running = cdpr_io::runtime::mode_state(c.mode)
+                    .is_some_and(cdpr_core::supervisor::SupervisorState::is_controlling);
                 echo = c.controller_stamp_ns;
                 if c.flags & COMMAND_END != 0 {
                     ended_by_controller = true;
@@ -246,7 +248,7 @@ fn plant_n<const N: usize>(
     };
     link.send(&end)?;
     eprintln!(
-        "plant: done; {lost} measurements dropped (--loss), {late} periods without a command in time, {} bad datagrams",
+        "plant: done; {lost} measurements dropped (--loss), {late} late commands (periods run on the previous command), {} bad datagrams",
         link.malformed
     );
     Ok(())

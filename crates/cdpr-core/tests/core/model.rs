@@ -466,13 +466,31 @@ fn an_infeasible_command_is_certified_within_the_budget() {
     let a = kin.jacobian.transpose();
     let (lo, hi) = (Tensions::<6>::repeat(5.0), Tensions::<6>::repeat(400.0));
     let torque = Wrench::new(0.0, 0.0, 500.0);
-    let r = least_norm_tensions_with(&a, &torque, &lo, &hi, &mut WarmStart::default(), &QpSettings::DEFAULT);
+    let r = least_norm_tensions_with(
+        &a,
+        &torque,
+        &lo,
+        &hi,
+        &mut WarmStart::default(),
+        &QpSettings::DEFAULT,
+    );
     assert!(matches!(r, Err(TensionError::Infeasible { .. })), "{r:?}");
     let hold = -robot.gravity_wrench();
     // a feasible programme stopped before it converged is not called infeasible
-    let none = QpSettings { max_iterations: 0, ..QpSettings::DEFAULT };
+    let none = QpSettings {
+        max_iterations: 0,
+        ..QpSettings::DEFAULT
+    };
     let r = least_norm_tensions_with(&a, &hold, &lo, &hi, &mut WarmStart::default(), &none);
-    assert!(matches!(r, Err(TensionError::NotConverged { iterations: 0 })), "{r:?}");
-    let three = QpSettings { max_iterations: 15, ..QpSettings::DEFAULT };
-    assert!(least_norm_tensions_with(&a, &hold, &lo, &hi, &mut WarmStart::default(), &three).is_ok());
+    assert!(
+        matches!(r, Err(TensionError::NotConverged { iterations: 0 })),
+        "{r:?}"
+    );
+    let three = QpSettings {
+        max_iterations: 15,
+        ..QpSettings::DEFAULT
+    };
+    assert!(
+        least_norm_tensions_with(&a, &hold, &lo, &hi, &mut WarmStart::default(), &three).is_ok()
+    );
 }

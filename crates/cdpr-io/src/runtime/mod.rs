@@ -358,7 +358,7 @@ pub struct Outcome<const N: usize> {
     pub control: ControlLoop<N>,
 }
 
-/// The wire mode of a supervisor state.
+/// The wire mode of a supervisor state (the command's `mode` byte).
 pub fn mode_code(state: SupervisorState) -> u8 {
     match state {
         SupervisorState::Ready => 0,
@@ -366,6 +366,18 @@ pub fn mode_code(state: SupervisorState) -> u8 {
         SupervisorState::Degraded => 2,
         SupervisorState::Holding => 3,
     }
+}
+
+/// The supervisor state a command's `mode` byte names, if any.
+pub fn mode_state(code: u8) -> Option<SupervisorState> {
+    [
+        SupervisorState::Ready,
+        SupervisorState::Running,
+        SupervisorState::Degraded,
+        SupervisorState::Holding,
+    ]
+    .into_iter()
+    .find(|&s| mode_code(s) == code)
 }
 
 /// How the control thread talks to the rest of the process, without locks: records out,
