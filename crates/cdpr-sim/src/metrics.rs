@@ -3,6 +3,7 @@
 //! rates, convergence and the chatter flag.
 
 use cdpr_core::math::{Pose, Real, Wrench};
+use cdpr_core::supervisor::SupervisorState;
 use serde::{Deserialize, Serialize};
 
 /// The error tunnel (m) of the paper's dead zone: with its `gamma = 120 1/m^3`, the dead zone
@@ -35,7 +36,9 @@ pub struct CycleMetrics {
     pub cycle: u32,
     /// Control samples in the cycle.
     pub samples: u32,
-    /// `sum |tau0_k| dt` (N s): the robot's effort.
+    /// `sum |tau0_k| dt` (N s): the robot's effort. In a period the controller was not in
+    /// the loop (the supervisor holding), `tau0_k` is what the cables did: `J^T tau` of the
+    /// applied tensions at the true pose, so a held body is not reported as free.
     pub effort_integral: Real,
     /// The part of the effort that holds the body's weight (N s): `sum s_k dt`, with `s_k`
     /// the component of the cables' wrench `-tau0_k` along the gravity wrench `G` (the
@@ -53,7 +56,10 @@ pub struct CycleMetrics {
     pub nn_share: Option<Real>,
     /// `sum |tau_s,k| dt` (N s): the subject's effort.
     pub subject_effort_integral: Real,
-    /// `sqrt(mean |e_p|^2)` with `e_p = (e_x, e_y)` (m).
+    /// `sqrt(mean |e_p|^2)` with `e_p = (e_x, e_y)` (m). This and every tracking metric
+    /// below (RMS and max of the errors) are taken over the controlling samples
+    /// ([`controlling_samples`](Self::controlling_samples)), or over all samples of a cycle
+    /// with none.
     pub rms_position_error_m: Real,
     /// `max |e_p|` (m).
     pub max_position_error_m: Real,
@@ -100,6 +106,30 @@ pub struct CycleMetrics {
     /// Least wrench-closure margin (null-vector min / max) of the true pose; <= 0 means the
     /// body left the wrench-closure workspace.
     pub min_closure_margin: Real,
+    /// Samples in which the supervisor was `running` (the controller in the loop; every
+    /// sample of an unsupervised run).
+    #[serde(default)]
+    pub controlling_samples: u32,
+    /// The share of the cycle's samples in each supervisor state.
+    #[serde(default)]
+    pub state_shares: StateShares,
+    /// Whether any sample of the cycle was not `running` (ready, degraded or holding): a
+    /// held cycle never counts as converged.
+    #[serde(default)]
+    pub held: bool,
+}
+
+/// The share of a cycle's samples (0 to 1) in each supervisor state, after the period.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct StateShares {
+    /// Not started: holding where first measured.
+    pub ready: Real,
+    /// The controller in the loop.
+    pub running: Real,
+    /// A cable lost, the others holding.
+    pub degraded: Real,
+    /// A fault tripped: holding.
+    pub holding: Real,
 }
 
 /// One control sample as the metrics see it.
@@ -109,7 +139,8 @@ pub struct MetricSample<'a> {
     pub dt: Real,
     /// Pose error, true pose minus desired (m, m, rad).
     pub error: &'a Pose,
-    /// The robot's wrench `tau0` (zero when the controller did not run).
+    /// The robot's wrench `tau0`; when the controller did not run, `J^T tau` of the
+    /// tensions the cables applied (what they did, see [`CycleMetrics::effort_integral`]).
     pub tau0: &'a Wrench,
     /// The network's output `f_hat` (zero when the controller did not run).
     pub f_hat: &'a Wrench,
@@ -139,7 +170,10 @@ struct Previous {
 #[derive(Clone, Debug)]
 pub struct CycleAccumulator {
     m: CycleMetrics,
-    sq: [Real; 3],
+    /// Tracking over the controlling samples, and over all (for a cycle with none).
+    controlling: Tracking,
+    all: Tracking,
+    states: [u32; 4],
     flips: u32,
     rates: Vec<Real>,
     previous: Previous,
@@ -160,20 +194,35 @@ impl CycleAccumulator {
                 min_closure_margin: Real::INFINITY,
                 ..Default::default()
             },
-            sq: [0.0; 3],
+            controlling: Tracking::default(),
+            all: Tracking::default(),
+            states: [0; 4],
             flips: 0,
             rates: Vec::with_capacity(4096),
             previous,
         }
     }
 
-    /// Adds one control sample.
+    /// Adds one control sample with the controller in the loop (`running`).
     #[inline]
     pub fn add(&mut self, s: &MetricSample<'_>) {
+        self.add_in(s, SupervisorState::Running);
+    }
+
+    /// Adds one control sample, after which the supervisor was in `state`: its tracking
+    /// error counts only when `running`.
+    #[inline]
+    pub fn add_in(&mut self, s: &MetricSample<'_>, state: SupervisorState) {
         let dt = s.dt;
         let m = &mut self.m;
         let e = s.error;
         m.samples += 1;
+        self.states[state_index(state)] += 1;
+        if state == SupervisorState::Running {
+            m.controlling_samples += 1;
+            self.controlling.add(e);
+        }
+        self.all.add(e);
         m.effort_integral += s.tau0.norm() * dt;
         let g = s.gravity.norm();
         if g > 0.0 {
@@ -187,13 +236,6 @@ impl CycleAccumulator {
         }
         m.nn_effort_integral += s.f_hat.norm() * dt;
         m.subject_effort_integral += s.subject.norm() * dt;
-        for (acc, v) in self.sq.iter_mut().zip(e.iter()) {
-            *acc += v * v;
-        }
-        m.max_position_error_m = m.max_position_error_m.max(e.xy().norm());
-        m.max_e_x_m = m.max_e_x_m.max(e.x.abs());
-        m.max_e_y_m = m.max_e_y_m.max(e.y.abs());
-        m.max_orientation_error_rad = m.max_orientation_error_rad.max(e.z.abs());
         for &t in s.tensions {
             m.min_tension_n = m.min_tension_n.min(t);
             m.max_tension_n = m.max_tension_n.max(t);
@@ -248,10 +290,29 @@ impl CycleAccumulator {
     pub fn finish(mut self, final_w_hat_norm: Real) -> CycleMetrics {
         let m = &mut self.m;
         let n = m.samples.max(1) as Real;
-        m.rms_position_error_m = ((self.sq[0] + self.sq[1]) / n).sqrt();
-        m.rms_e_x_m = (self.sq[0] / n).sqrt();
-        m.rms_e_y_m = (self.sq[1] / n).sqrt();
-        m.rms_e_phi_rad = (self.sq[2] / n).sqrt();
+        let (tracking, count) = if m.controlling_samples > 0 {
+            (&self.controlling, m.controlling_samples)
+        } else {
+            (&self.all, m.samples)
+        };
+        let nt = count.max(1) as Real;
+        let sq = &tracking.sq;
+        m.rms_position_error_m = ((sq[0] + sq[1]) / nt).sqrt();
+        m.rms_e_x_m = (sq[0] / nt).sqrt();
+        m.rms_e_y_m = (sq[1] / nt).sqrt();
+        m.rms_e_phi_rad = (sq[2] / nt).sqrt();
+        m.max_position_error_m = tracking.max_position;
+        m.max_e_x_m = tracking.max_abs[0];
+        m.max_e_y_m = tracking.max_abs[1];
+        m.max_orientation_error_rad = tracking.max_abs[2];
+        let share = |k: usize| self.states[k] as Real / n;
+        m.state_shares = StateShares {
+            ready: share(0),
+            running: share(1),
+            degraded: share(2),
+            holding: share(3),
+        };
+        m.held = m.controlling_samples < m.samples;
         m.nn_share = (m.effort_integral > 0.0).then(|| m.nn_effort_integral / m.effort_integral);
         m.p99_tension_rate_n_per_ms = percentile(&mut self.rates, 0.99);
         m.f_hat_flip_fraction = self.flips as Real / n;
@@ -259,6 +320,36 @@ impl CycleAccumulator {
             || m.f_hat_flip_fraction > CHATTER_FLIP_FRACTION;
         m.final_w_hat_norm = final_w_hat_norm;
         self.m
+    }
+}
+
+/// Sums of squares and maxima of the tracking error over some samples.
+#[derive(Clone, Copy, Debug, Default)]
+struct Tracking {
+    sq: [Real; 3],
+    max_position: Real,
+    max_abs: [Real; 3],
+}
+
+impl Tracking {
+    #[inline]
+    fn add(&mut self, e: &Pose) {
+        for (acc, v) in self.sq.iter_mut().zip(e.iter()) {
+            *acc += v * v;
+        }
+        self.max_position = self.max_position.max(e.xy().norm());
+        for (m, v) in self.max_abs.iter_mut().zip(e.iter()) {
+            *m = m.max(v.abs());
+        }
+    }
+}
+
+fn state_index(state: SupervisorState) -> usize {
+    match state {
+        SupervisorState::Ready => 0,
+        SupervisorState::Running => 1,
+        SupervisorState::Degraded => 2,
+        SupervisorState::Holding => 3,
     }
 }
 
@@ -277,8 +368,9 @@ fn percentile(values: &mut [Real], q: Real) -> Real {
 pub struct Convergence {
     /// The tunnel the RMS position error must stay in (m): [`DEAD_ZONE_M`].
     pub tunnel_m: Real,
-    /// The first cycle from which every cycle's RMS position error stays inside the tunnel;
-    /// `None` when the last cycle is outside it (or there is none).
+    /// The first cycle from which every cycle's RMS position error stays inside the tunnel
+    /// and none is held ([`CycleMetrics::held`]); `None` when the last cycle is outside it or
+    /// held (or there is none).
     pub cycles_to_converge: Option<u32>,
     /// The asymptotic RMS position error (m): the mean over the last quarter of the cycles
     /// (at least the last one), which separates final accuracy from learning speed.
@@ -288,7 +380,7 @@ pub struct Convergence {
 impl Convergence {
     /// The convergence of a run from its cycles, in order.
     pub fn of(cycles: &[CycleMetrics]) -> Self {
-        let inside = |c: &CycleMetrics| c.rms_position_error_m <= DEAD_ZONE_M;
+        let inside = |c: &CycleMetrics| !c.held && c.rms_position_error_m <= DEAD_ZONE_M;
         let from = cycles.iter().rposition(|c| !inside(c)).map_or(0, |i| i + 1);
         let tail = (cycles.len() / 4).max(1).min(cycles.len());
         let last = &cycles[cycles.len() - tail..];

@@ -531,6 +531,7 @@ fn run_with<const N: usize>(
     let cycle_of = |k: u64| ((k as Real * s.dt) / period + 1e-9).floor() as u32 + 1;
     let mut acc = CycleAccumulator::new(1);
     let gravity = nominal.gravity_wrench();
+    let plant = scenario.faults.plant(nominal);
     let mut rate_limited = 0u64;
     let mut trip_position: Option<Vector2> = None;
     let mut drift: Real = 0.0;
@@ -555,18 +556,26 @@ fn run_with<const N: usize>(
         let (tau0, f_hat) = if rec.controlled {
             (rec.control.tau0, rec.control.f_hat)
         } else {
-            (Wrench::zeros(), Wrench::zeros())
+            // held (or a repeated command): the effort is what the cables did, J^T tau of
+            // the applied tensions at the true pose on the true plant
+            let did = plant
+                .kinematics(&rec.state.pose)
+                .map_or(Wrench::zeros(), |k| -k.cable_wrench(&rec.applied));
+            (did, Wrench::zeros())
         };
-        acc.add(&MetricSample {
-            dt: s.dt,
-            error: &e,
-            tau0: &tau0,
-            f_hat: &f_hat,
-            subject: &rec.subject,
-            gravity: &gravity,
-            tensions: rec.tensions.as_slice(),
-            saturated: rec.saturated,
-        });
+        acc.add_in(
+            &MetricSample {
+                dt: s.dt,
+                error: &e,
+                tau0: &tau0,
+                f_hat: &f_hat,
+                subject: &rec.subject,
+                gravity: &gravity,
+                tensions: rec.tensions.as_slice(),
+                saturated: rec.saturated,
+            },
+            rec.supervisor,
+        );
         acc.add_margin(rec.closure_margin);
         rate_limited += rec.rate_limited as u64;
         let view = SampleView {

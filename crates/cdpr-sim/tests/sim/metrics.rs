@@ -227,3 +227,59 @@ fn a_bad_recording_is_refused_before_the_run() {
     assert!(e.contains("column fx differs"), "{e}");
     assert!(scenario(Some(&format!("t,fx,fy,mz\n{rows}"))).is_ok());
 }
+
+/// Issue 23, "held runs report zero effort": the PD-type law with a nearly passive subject
+/// (ability 0.05) trips the supervisor, which then holds the body with the cables. The
+/// effort is what the cables did (holding the body: over half its weight m g, 59 N, every
+/// second; it was 0), the
+/// held cycles say so and carry their state shares, and no held cycle counts as converged.
+#[test]
+fn a_held_cycle_reports_the_cables_effort_and_never_converges() {
+    let s = Scenario::builtin("sim3")
+        .unwrap()
+        .with_values(&[("subject.ability".into(), toml::Value::Float(0.05))])
+        .unwrap();
+    let r = run(&s, &RunOptions::default(), &mut ()).unwrap();
+    assert!(r.supervisor.holding(), "{:?}", r.supervisor);
+    let weight = 6.0 * 9.81;
+    let held: Vec<_> = r.cycles.iter().filter(|c| c.held).collect();
+    assert!(!held.is_empty());
+    for c in &r.cycles {
+        let sh = c.state_shares;
+        assert!((sh.ready + sh.running + sh.degraded + sh.holding - 1.0).abs() < 1e-12);
+        assert_eq!(c.held, sh.running < 1.0, "cycle {}", c.cycle);
+        let duration = c.samples as f64 * 1e-3;
+        // the cables carry the body's weight whether the law or the hold commands them
+        assert!(
+            c.effort_integral > 0.5 * weight * duration * sh.holding,
+            "cycle {}: effort {} N s while holding {:.0}% of {duration} s; {:?}",
+            c.cycle,
+            c.effort_integral,
+            100.0 * sh.holding,
+            r.supervisor
+        );
+    }
+    let last = r.last_cycle().unwrap();
+    assert!(last.held && last.state_shares.holding == 1.0 && last.controlling_samples == 0);
+    assert!(last.effort_integral > 0.5 * weight * 3.0, "{last:?}");
+    assert_eq!(
+        last.nn_effort_integral, 0.0,
+        "the network is out of the loop"
+    );
+    assert_eq!(r.convergence.cycles_to_converge, None);
+}
+
+/// A cycle inside the tunnel but held is not converged.
+#[test]
+fn a_held_cycle_is_never_converged() {
+    let mut cycles: Vec<CycleMetrics> = (1..=3)
+        .map(|i| CycleMetrics {
+            cycle: i,
+            ..cycle(0.01)
+        })
+        .collect();
+    cycles[1].held = true;
+    assert_eq!(Convergence::of(&cycles).cycles_to_converge, Some(3));
+    cycles[2].held = true;
+    assert_eq!(Convergence::of(&cycles).cycles_to_converge, None);
+}
