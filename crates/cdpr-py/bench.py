@@ -67,6 +67,27 @@ def main():
 
     per10 = median(episode10, repeat=5) / (299 * 10)
     print(f"GaitAssistEnv.step, 10 periods per step: {per10 * 1e6:.1f} us per control period")
+    vector_env()
+
+
+def vector_env():
+    """Control periods per second of gymnasium.make_vec over K envs (10 periods a step, 299
+    steps: one cycle each, no resets), every core."""
+    import gymnasium as gym
+
+    import cdpr_aan.gym as cg
+
+    for k in (16, 64, 256):
+        envs = gym.make_vec(cg.ENV_ID, num_envs=k)
+        zero = np.zeros((k, 3), dtype=np.float32)
+
+        def episode():
+            envs.reset(seed=1)
+            for _ in range(299):
+                envs.step(zero)
+
+        t = median(episode, repeat=3)
+        print(f"make_vec, {k} envs: {k * 299 * 10 / t:.3g} control periods per second ({t / 299 * 1e3:.2f} ms per step)")
 
 
 if __name__ == "__main__":

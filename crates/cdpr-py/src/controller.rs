@@ -5,12 +5,22 @@ use cdpr_core::controller::{
     self as core, ControlOutput, ControllerState, DesiredState, Measurement,
 };
 use cdpr_core::math::{Pose, Twist, Wrench};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyString};
 
 /// A Python value as TOML (numbers, booleans, strings, sequences of them).
 pub(crate) fn to_toml(key: &str, v: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    // numpy scalars (np.int64, np.float32, np.bool_) and arrays as their Python values
+    let py = v.py();
+    if let Ok(np) = py.import("numpy") {
+        if v.is_instance(&np.getattr("generic")?)? {
+            return to_toml(key, &v.call_method0("item")?);
+        }
+        if v.is_instance(&np.getattr("ndarray")?)? {
+            return to_toml(key, &v.call_method0("tolist")?);
+        }
+    }
     if v.is_instance_of::<PyBool>() {
         return Ok(toml::Value::Boolean(v.extract()?));
     }
@@ -140,8 +150,8 @@ impl Controller {
     }
 
     #[setter]
-    fn set_weights(&mut self, weights: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
-        let rows = crate::robot::rows3(&weights, "weights")?;
+    fn set_weights(&mut self, weights: &Bound<'_, PyAny>) -> PyResult<()> {
+        let (rows, _) = crate::robot::rows_of(weights, "weights")?;
         let mut state: ControllerState = self.inner.state();
         state.weights = rows.into_iter().map(Wrench::from).collect();
         self.inner
@@ -165,4 +175,57 @@ impl Controller {
     fn reset_history(&mut self) {
         self.inner.reset_history();
     }
+
+    /// Pickles (`copy`, `deepcopy`, `multiprocessing`) through its configuration (as TOML)
+    /// and its state: the weights, the previous `e_dot` and the filtered `e_ddot`.
+    fn __reduce__<'py>(
+        slf: &Bound<'py, Self>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, pyo3::types::PyTuple>)> {
+        let py = slf.py();
+        let me = slf.borrow();
+        let config =
+            toml::to_string(me.inner.config()).map_err(|e| error(Kind::Config, e.to_string()))?;
+        let state = me.inner.state();
+        let weights: Vec<[f64; 3]> = state.weights.iter().map(|w| [w.x, w.y, w.z]).collect();
+        let previous: Option<[f64; 3]> = state.previous_error_rate.map(Into::into);
+        let filtered: [f64; 3] = state.filtered_error_accel.into();
+        let ctor = py
+            .import("cdpr_aan._core")?
+            .getattr("_controller_from_state")?;
+        let args = pyo3::types::PyTuple::new(
+            py,
+            [
+                config.into_pyobject(py)?.into_any(),
+                weights.into_pyobject(py)?.into_any(),
+                previous.into_pyobject(py)?.into_any(),
+                filtered.into_pyobject(py)?.into_any(),
+            ],
+        )?;
+        Ok((ctor, args))
+    }
+}
+
+/// A controller from its pickled configuration and state (see `Controller.__reduce__`).
+#[pyfunction]
+pub fn _controller_from_state(
+    config: &str,
+    weights: Vec<[f64; 3]>,
+    previous: Option<[f64; 3]>,
+    filtered: [f64; 3],
+) -> PyResult<Controller> {
+    let config: core::ControllerConfig =
+        toml::from_str(config).map_err(|e| error(Kind::Config, e.message().trim()))?;
+    let mut inner =
+        core::Controller::new(config).map_err(|e| error(Kind::Config, e.to_string()))?;
+    inner
+        .restore(&ControllerState {
+            weights: weights.into_iter().map(Wrench::from).collect(),
+            previous_error_rate: previous.map(Twist::from),
+            filtered_error_accel: Twist::from(filtered),
+        })
+        .map_err(|e| error(Kind::Config, format!("weights: {e}")))?;
+    Ok(Controller {
+        inner,
+        last: ControlOutput::default(),
+    })
 }

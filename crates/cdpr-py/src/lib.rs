@@ -6,6 +6,7 @@
 use pyo3::prelude::*;
 use pyo3::types::PyType;
 
+mod control_loop;
 mod controller;
 mod robot;
 mod scenario;
@@ -61,6 +62,12 @@ fn cdpr_py(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<controller::Controller>()?;
     m.add_class::<scenario::Scenario>()?;
     m.add_class::<stepper::Stepper>()?;
+    m.add_class::<stepper::VecStepper>()?;
+    m.add_class::<control_loop::ControlLoop>()?;
+    m.add_class::<control_loop::PeriodReport>()?;
+    m.add_function(wrap_pyfunction!(controller::_controller_from_state, m)?)?;
+    // the numpy API, imported here: a Ctrl-C during its first use would be a panic
+    let _ = numpy::PyArray1::<f64>::zeros(m.py(), 0, false);
     m.add_function(wrap_pyfunction!(scenario::simulate, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::simulate_many, m)?)?;
     m.add_function(wrap_pyfunction!(scenario::sweep, m)?)?;

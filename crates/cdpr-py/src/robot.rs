@@ -7,7 +7,7 @@ use cdpr_core::tension::{TensionMethod, distribute};
 use cdpr_sim::robot_file::{RobotFile, RobotFileExt};
 use cdpr_sim::with_cables;
 use numpy::ndarray::{Array1, Array2, Array3};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -16,6 +16,51 @@ use pyo3::types::PyDict;
 #[derive(Clone)]
 pub struct Robot {
     pub(crate) file: RobotFile,
+}
+
+/// Any array-like of numbers (a list, a numpy array of any float or int dtype) as a
+/// float64 array, refusing what numpy cannot convert with a sentence naming `what`.
+pub(crate) fn float_array<'py>(a: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyAny>> {
+    let py = a.py();
+    let np = py.import("numpy")?;
+    let kwargs = PyDict::new(py);
+    kwargs.set_item("dtype", "float64")?;
+    np.call_method("asarray", (a,), Some(&kwargs)).map_err(|e| {
+        error(
+            Kind::Config,
+            format!(
+                "{what} must be numbers (an array or a list): {}",
+                e.value(py)
+            ),
+        )
+    })
+}
+
+/// An `(k, 3)` or `(3,)` array-like as rows, and whether it was one row `(3,)`; other
+/// shapes are refused with a sentence.
+pub(crate) fn rows_of(a: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<[f64; 3]>, bool)> {
+    let arr = float_array(a, what)?;
+    let shape: Vec<usize> = arr.getattr("shape")?.extract()?;
+    let bad = || {
+        error(
+            Kind::Config,
+            format!(
+                "{what} must have shape (k, 3) or (3,), not {shape:?}: one row x, y, phi per row"
+            ),
+        )
+    };
+    match shape.as_slice() {
+        [3] => {
+            let v: [f64; 3] = arr.extract()?;
+            Ok((vec![v], true))
+        }
+        [_, 3] => {
+            let a2 = arr.cast_into::<numpy::PyArray2<f64>>().map_err(|_| bad())?;
+            let ro = a2.readonly();
+            Ok((rows3(&ro, what)?, false))
+        }
+        _ => Err(bad()),
+    }
 }
 
 /// An `(k, 3)` float64 array as rows, refusing other shapes with a sentence.
@@ -37,6 +82,18 @@ pub(crate) fn rows3(a: &PyReadonlyArray2<'_, f64>, what: &str) -> PyResult<Vec<[
         .collect())
 }
 
+/// A path from a `str` or an `os.PathLike` (`pathlib.Path`).
+pub(crate) fn path_of(p: &Bound<'_, PyAny>) -> PyResult<std::path::PathBuf> {
+    let py = p.py();
+    let s = py.import("os")?.call_method1("fspath", (p,))?;
+    s.extract::<std::path::PathBuf>().map_err(|_| {
+        error(
+            Kind::Config,
+            "a path must be a str or an os.PathLike of one",
+        )
+    })
+}
+
 pub(crate) fn method(name: &str, cables: usize) -> PyResult<TensionMethod> {
     match TensionMethod::from_name(name) {
         Some(TensionMethod::Paper) if cables != 4 => Err(error(
@@ -53,6 +110,13 @@ pub(crate) fn method(name: &str, cables: usize) -> PyResult<TensionMethod> {
     }
 }
 
+impl Robot {
+    fn checked(file: RobotFile) -> PyResult<Self> {
+        with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ()).map_err(cdpr_sim::SimError::from)).map_err(sim_error)?;
+        Ok(Self { file })
+    }
+}
+
 #[pymethods]
 impl Robot {
     /// The robot of the paper (4 cables, docs/scenarios.md section 1).
@@ -63,18 +127,32 @@ impl Robot {
         }
     }
 
-    /// A robot from a TOML file's path, or from TOML text (`cdpr-aan robot` prints one).
+    /// A robot from its TOML file (a `str` or `os.PathLike`).
     #[staticmethod]
-    fn from_toml(path_or_text: &str) -> PyResult<Self> {
-        // TOML text has a line break or a `key = value`; anything else is a path
-        let file = if path_or_text.contains(['\n', '=']) {
-            RobotFile::from_toml(path_or_text, "<text>")
-        } else {
-            RobotFile::load(std::path::Path::new(path_or_text))
-        }
-        .map_err(sim_error)?;
-        with_cables!(file.cables.len(), N => file.build::<N>().map(|_| ()).map_err(cdpr_sim::SimError::from)).map_err(sim_error)?;
-        Ok(Self { file })
+    fn load(path: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let path = path_of(path)?;
+        let file = RobotFile::load(&path).map_err(sim_error)?;
+        Self::checked(file)
+    }
+
+    /// A robot from TOML text (`cdpr-aan robot` prints one; [`Robot.load`] reads a file).
+    #[staticmethod]
+    fn from_toml(text: &str) -> PyResult<Self> {
+        let file = RobotFile::from_toml(text, "<text>").map_err(|e| {
+            let hint = if !text.contains('\n') && std::path::Path::new(text).is_file() {
+                " (this is the name of a file: read it with Robot.load)"
+            } else {
+                ""
+            };
+            error(Kind::Config, format!("{e}{hint}"))
+        })?;
+        Self::checked(file)
+    }
+
+    /// Pickles through its TOML text.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let ctor = slf.get_type().getattr("from_toml")?;
+        Ok((ctor, (slf.get().file.to_commented_toml(),)))
     }
 
     /// The robot as commented TOML (reads back exactly).
@@ -109,15 +187,29 @@ impl Robot {
     fn kinematics<'py>(
         &self,
         py: Python<'py>,
-        poses: PyReadonlyArray2<'py, f64>,
+        poses: &Bound<'py, PyAny>,
         jacobians: bool,
     ) -> PyResult<Bound<'py, PyDict>> {
         let want_jacobians = jacobians;
+        let arr = crate::robot::float_array(poses, "poses")?;
+        let single = arr.getattr("ndim")?.extract::<usize>()? == 1;
+        let arr = if single {
+            arr.call_method1("reshape", ((1, -1),))?
+        } else {
+            arr
+        };
+        let arr = arr
+            .cast_into::<PyArray2<f64>>()
+            .map_err(|_| error(Kind::Config, "poses must have shape (k, 3) or (3,)"))?;
+        let poses: PyReadonlyArray2<'py, f64> = arr.readonly();
         let view = poses.as_array();
         if view.ncols() != 3 {
             return Err(error(
                 Kind::Config,
-                format!("poses must have shape (k, 3), not (k, {})", view.ncols()),
+                format!(
+                    "poses must have shape (k, 3) or (3,), not (k, {})",
+                    view.ncols()
+                ),
             ));
         }
         let n = self.cables();
@@ -166,6 +258,15 @@ impl Robot {
         let lengths: Bound<'py, PyArray2<f64>> = lengths.map_err(shape)?.into_pyarray(py);
         let jacobians: Bound<'py, PyArray3<f64>> = jacobians.map_err(shape)?.into_pyarray(py);
         let margins: Bound<'py, PyArray1<f64>> = margins.into_pyarray(py);
+        if single {
+            // one pose in, one result out: the first row of each
+            out.set_item("lengths", lengths.get_item(0)?)?;
+            if want_jacobians {
+                out.set_item("jacobians", jacobians.get_item(0)?)?;
+            }
+            out.set_item("closure_margin", margins.get_item(0)?)?;
+            return Ok(out);
+        }
         out.set_item("lengths", lengths)?;
         if want_jacobians {
             out.set_item("jacobians", jacobians)?;
@@ -184,12 +285,13 @@ impl Robot {
     fn tensions<'py>(
         &self,
         py: Python<'py>,
-        poses: PyReadonlyArray2<'py, f64>,
-        wrenches: PyReadonlyArray2<'py, f64>,
+        poses: &Bound<'py, PyAny>,
+        wrenches: &Bound<'py, PyAny>,
         method: &str,
-    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let poses = rows3(&poses, "poses")?;
-        let wrenches = rows3(&wrenches, "wrenches")?;
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let (poses, one_pose) = rows_of(poses, "poses")?;
+        let (wrenches, one_wrench) = rows_of(wrenches, "wrenches")?;
+        let single = one_pose && one_wrench;
         if poses.len() != wrenches.len() {
             return Err(error(
                 Kind::Config,
@@ -219,9 +321,11 @@ impl Robot {
                 })
             })
             .map_err(sim_error)?;
-        Ok(tensions
+        let out = tensions
             .map_err(|e| error(Kind::Config, e.to_string()))?
-            .into_pyarray(py))
+            .into_pyarray(py)
+            .into_any();
+        if single { out.get_item(0) } else { Ok(out) }
     }
 
     fn __repr__(&self) -> String {

@@ -9,6 +9,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A simulation description: a built-in (`sim1`, `sim2`, `sim3`) or a TOML scenario file.
 #[pyclass(module = "cdpr_aan", frozen)]
@@ -19,22 +20,48 @@ pub struct Scenario {
 
 #[pymethods]
 impl Scenario {
-    /// A built-in name or the path of a TOML scenario file (paths inside it are relative
-    /// to it).
+    /// A built-in name (`sim1`, `sim2`, `sim3`) or the path of a TOML scenario file (a `str`
+    /// or `os.PathLike`; paths inside it are relative to it).
     #[staticmethod]
-    fn load(name_or_path: &str) -> PyResult<Self> {
-        cdpr_sim::Scenario::resolve(name_or_path)
+    fn load(name_or_path: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let name = match name_or_path.extract::<String>() {
+            Ok(s) => s,
+            Err(_) => crate::robot::path_of(name_or_path)?
+                .to_string_lossy()
+                .into_owned(),
+        };
+        cdpr_sim::Scenario::resolve(&name)
             .map(|inner| Self { inner })
             .map_err(sim_error)
     }
 
-    /// A scenario from TOML text; relative paths in it are resolved against `base_dir`.
+    /// A scenario from TOML text (never a path: see `load`); relative paths in it are
+    /// resolved against `base_dir` (a `str` or `os.PathLike`, default the current folder).
     #[staticmethod]
-    #[pyo3(signature = (text, base_dir = "."))]
-    fn from_toml(text: &str, base_dir: &str) -> PyResult<Self> {
-        cdpr_sim::Scenario::from_toml(text, "<text>", std::path::Path::new(base_dir))
+    #[pyo3(signature = (text, base_dir = None))]
+    fn from_toml(text: &str, base_dir: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+        let base = match base_dir {
+            Some(b) => crate::robot::path_of(b)?,
+            None => std::path::PathBuf::from("."),
+        };
+        cdpr_sim::Scenario::from_toml(text, "<text>", &base)
             .map(|inner| Self { inner })
             .map_err(sim_error)
+    }
+
+    /// Pickles (`copy`, `deepcopy`, `multiprocessing`) through its TOML text, with every
+    /// path made absolute.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String, String))> {
+        let ctor = slf.get_type().getattr("from_toml")?;
+        let s = absolute(&slf.get().inner);
+        Ok((
+            ctor,
+            (s.to_toml(), s.base_dir.to_string_lossy().into_owned()),
+        ))
+    }
+
+    fn __eq__(&self, other: &Self) -> bool {
+        absolute(&self.inner) == absolute(&other.inner)
     }
 
     /// A copy with dotted keys set, e.g. `{"controller.rho": 0.1, "subject.kind": "able"}`.
@@ -52,9 +79,10 @@ impl Scenario {
             .map_err(sim_error)
     }
 
-    /// The scenario as TOML, every key.
+    /// The scenario as TOML, every key, with every file it names (robot, trajectory,
+    /// subject, initial weights) as an absolute path: `from_toml` reads it back anywhere.
     fn to_toml(&self) -> String {
-        self.inner.to_toml()
+        absolute(&self.inner).to_toml()
     }
 
     /// Its name.
@@ -84,9 +112,66 @@ impl Scenario {
     }
 }
 
-/// The initial weights of `s` as numbers (a file read or another scenario run).
+/// `s` with every path it names absolute (against its folder, made absolute against the
+/// current one).
+pub(crate) fn absolute(s: &cdpr_sim::Scenario) -> cdpr_sim::Scenario {
+    let mut s = s.clone();
+    let base = std::path::absolute(&s.base_dir).unwrap_or_else(|_| s.base_dir.clone());
+    s.base_dir = base.clone();
+    let abs = |p: &str| s.path(p).to_string_lossy().into_owned();
+    let robot = s.robot.as_deref().map(abs);
+    let trajectory = s.trajectory.path.as_deref().map(abs);
+    let subject = s.subject.path.as_deref().map(abs);
+    let spec = s.controller.initial_weights.trim().to_string();
+    let weights = if spec == "zero" {
+        spec
+    } else if let Some(name) = spec.strip_prefix("scenario:") {
+        if cdpr_sim::Scenario::builtin_text(name).is_some() {
+            spec.clone()
+        } else {
+            format!("scenario:{}", abs(name))
+        }
+    } else {
+        abs(&spec)
+    };
+    s.robot = robot;
+    s.trajectory.path = trajectory;
+    s.subject.path = subject;
+    s.controller.initial_weights = weights;
+    s
+}
+
+/// The final weights of the built-in scenarios that others start from
+/// (`initial_weights = "scenario:sim1"`), run once per process: they depend on nothing
+/// outside the program.
+static BUILTIN_WEIGHTS: std::sync::Mutex<Vec<(String, Vec<Wrench>)>> =
+    std::sync::Mutex::new(Vec::new());
+
+/// The initial weights of `s` as numbers (a file read or another scenario run; a built-in
+/// one's once per process).
 pub(crate) fn resolve(s: &cdpr_sim::Scenario) -> Result<Vec<Wrench>, SimError> {
-    initial_weights(s, s.controller.config().neurons(), 0)
+    let neurons = s.controller.config().neurons();
+    let spec = s.controller.initial_weights.trim();
+    let builtin = spec
+        .strip_prefix("scenario:")
+        .filter(|name| cdpr_sim::Scenario::builtin_text(name).is_some());
+    let Some(name) = builtin else {
+        return initial_weights(s, neurons, 0);
+    };
+    let cached = BUILTIN_WEIGHTS
+        .lock()
+        .ok()
+        .and_then(|c| c.iter().find(|(n, _)| n == name).map(|(_, w)| w.clone()));
+    if let Some(w) = cached.filter(|w| w.len() == neurons) {
+        return Ok(w);
+    }
+    let w = initial_weights(s, neurons, 0)?;
+    if let Ok(mut c) = BUILTIN_WEIGHTS.lock() {
+        if !c.iter().any(|(n, _)| n == name) {
+            c.push((name.to_string(), w.clone()));
+        }
+    }
+    Ok(w)
 }
 
 pub(crate) fn weights_array(w: &[Wrench]) -> Array2<f64> {
@@ -94,38 +179,204 @@ pub(crate) fn weights_array(w: &[Wrench]) -> Array2<f64> {
     Array2::from_shape_vec((w.len(), 3), flat).unwrap_or_else(|_| Array2::zeros((0, 3)))
 }
 
-/// Collects the time series column by column.
+/// The supervisor states, in the order of their codes in the time series.
+pub(crate) const STATES: [&str; 4] = ["ready", "running", "degraded", "holding"];
+
+fn state_code(state: cdpr_core::supervisor::SupervisorState) -> u8 {
+    use cdpr_core::supervisor::SupervisorState as S;
+    match state {
+        S::Ready => 0,
+        S::Running => 1,
+        S::Degraded => 2,
+        S::Holding => 3,
+    }
+}
+
+/// What stops a run: the flag Ctrl-C sets ([`interruptible`]). The error it makes is
+/// never shown (the `KeyboardInterrupt` is).
+fn interrupted() -> SimError {
+    SimError::Output("interrupted".into())
+}
+
+/// Collects the time series column by column. The columns grow with the run (reserved in
+/// doublings with `try_reserve`), so a run too long for memory stops with `out_of_memory`
+/// set instead of aborting the interpreter.
 struct Columns {
     every: u64,
     count: u64,
     columns: Vec<Vec<f64>>,
-    supervisor: Vec<&'static str>,
+    supervisor: Vec<u8>,
     row: Vec<f64>,
+    out_of_memory: Option<u64>,
+    cables: usize,
+}
+
+impl Columns {
+    fn new(every: u64) -> Self {
+        Self {
+            every,
+            count: 0,
+            columns: Vec::new(),
+            supervisor: Vec::new(),
+            row: Vec::new(),
+            out_of_memory: None,
+            cables: 4,
+        }
+    }
+
+    /// Room for one more row, doubling the columns when full.
+    fn reserve(&mut self) -> Result<(), std::collections::TryReserveError> {
+        let len = self.supervisor.len();
+        if len < self.supervisor.capacity() {
+            return Ok(());
+        }
+        let more = len.max(4096);
+        self.supervisor.try_reserve_exact(more)?;
+        for c in &mut self.columns {
+            c.try_reserve_exact(more)?;
+        }
+        Ok(())
+    }
 }
 
 impl Observer for Columns {
     fn begin(&mut self, info: &RunInfo) -> Result<(), SimError> {
         let numeric = timeseries::columns(info.cables).len() - 1;
+        self.cables = info.cables;
+        self.columns = (0..numeric).map(|_| Vec::new()).collect();
+        // the whole series reserved before the first step (pages are touched only as rows
+        // are written): a run too long for memory stops here, not midway
         let rows = (info.total_steps / self.every + 1) as usize;
-        self.columns = (0..numeric).map(|_| Vec::with_capacity(rows)).collect();
-        self.supervisor.reserve(rows);
+        let reserved = self.supervisor.try_reserve_exact(rows).is_ok()
+            && self
+                .columns
+                .iter_mut()
+                .all(|c| c.try_reserve_exact(rows).is_ok());
+        if !reserved {
+            self.columns = Vec::new();
+            self.supervisor = Vec::new();
+            self.out_of_memory = Some(rows as u64);
+            return Err(SimError::Output("out of memory".into()));
+        }
         Ok(())
     }
 
     fn sample(&mut self, s: &SampleView<'_>) -> Result<(), SimError> {
         if self.count % self.every == 0 {
+            if self.reserve().is_err() {
+                self.out_of_memory = Some(self.supervisor.len() as u64);
+                return Err(SimError::Output("out of memory".into()));
+            }
             timeseries::values(s, &mut self.row);
             for (c, v) in self.columns.iter_mut().zip(&self.row) {
                 c.push(*v);
             }
-            self.supervisor.push(s.supervisor.name());
+            self.supervisor.push(state_code(s.supervisor));
         }
         self.count += 1;
         Ok(())
     }
 }
 
-/// A run's result as the Python layer wants it.
+/// `inner`, stopped at the next sample once Ctrl-C was pressed.
+struct Cancel<'a>(&'a AtomicBool, &'a mut dyn Observer);
+
+impl Observer for Cancel<'_> {
+    fn begin(&mut self, info: &RunInfo) -> Result<(), SimError> {
+        self.1.begin(info)
+    }
+
+    fn sample(&mut self, s: &SampleView<'_>) -> Result<(), SimError> {
+        if self.0.load(Ordering::Relaxed) {
+            return Err(interrupted());
+        }
+        self.1.sample(s)
+    }
+
+    fn cycle_done(&mut self, m: &cdpr_sim::metrics::CycleMetrics) {
+        self.1.cycle_done(m)
+    }
+}
+
+/// Runs `work` on a thread of its own while this thread waits with the GIL released, in
+/// steps of 5 ms, and checks for signals between them (Ctrl-C raises `KeyboardInterrupt`
+/// within a few milliseconds, not when the work ends). On a signal, `cancel` is set, the
+/// work stops at its next check and its result comes back with the signal's exception.
+/// A panic in the work is a `SimulationError`, never a panic in Python.
+pub(crate) fn interruptible<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce(&AtomicBool) -> T + Send,
+) -> PyResult<(T, Option<PyErr>)> {
+    // the numpy API is imported before any long work: a Ctrl-C during its import
+    // would otherwise be a panic ("Failed to access NumPy array API capsule")
+    let _ = numpy::PyArray1::<f64>::zeros(py, 0, false);
+    let cancel = AtomicBool::new(false);
+    let mut signal = None;
+    let joined = std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        let rx = std::sync::Mutex::new(rx);
+        let flag = &cancel;
+        let handle = std::thread::Builder::new()
+            .name("cdpr-aan".into())
+            .spawn_scoped(scope, move || {
+                let r = work(flag);
+                let _ = tx.send(());
+                r
+            });
+        let handle = match handle {
+            Ok(h) => h,
+            Err(e) => return Err(e.to_string()),
+        };
+        loop {
+            let done = py.detach(|| {
+                let Ok(rx) = rx.lock() else { return true };
+                !matches!(
+                    rx.recv_timeout(std::time::Duration::from_millis(5)),
+                    Err(std::sync::mpsc::RecvTimeoutError::Timeout)
+                )
+            });
+            if done {
+                break;
+            }
+            if signal.is_none() {
+                if let Err(e) = py.check_signals() {
+                    cancel.store(true, Ordering::Relaxed);
+                    signal = Some(e);
+                }
+            }
+        }
+        handle.join().map_err(|panic| {
+            panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default()
+        })
+    });
+    match joined {
+        Ok(r) => Ok((r, signal)),
+        Err(message) => Err(error(
+            Kind::Simulation,
+            format!("internal error (please report it): {message}"),
+        )),
+    }
+}
+
+/// The `KeyboardInterrupt` of `signal` with `runs` (the finished results, `None` for the
+/// others) as its attribute `runs`.
+fn with_runs<'py>(py: Python<'py>, signal: PyErr, runs: Bound<'py, PyList>) -> PyErr {
+    let _ = signal.value(py).setattr("runs", runs);
+    signal
+}
+
+/// A `(L, 3)` array (any float or int dtype, nested lists) as weight rows.
+pub(crate) fn weights_of(a: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Wrench>> {
+    let (rows, _) = crate::robot::rows_of(a, what)?;
+    Ok(rows.into_iter().map(Wrench::from).collect())
+}
+
+/// A run's result as the Python layer wants it: `summary_json`, `final_weights`,
+/// `timeseries` (when recorded).
 fn run_dict<'py>(
     py: Python<'py>,
     summary: &RunSummary,
@@ -146,15 +397,27 @@ fn run_dict<'py>(
             let array: Bound<'py, PyArray1<f64>> = values.into_pyarray(py);
             ts.set_item(&col.name, array)?;
         }
-        ts.set_item("supervisor", PyList::new(py, series.supervisor)?)?;
+        let codes: Bound<'py, PyArray1<u8>> = series.supervisor.into_pyarray(py);
+        ts.set_item("supervisor", codes)?;
         d.set_item("timeseries", ts)?;
     }
     Ok(d)
 }
 
-/// Runs one scenario (the GIL released); the result is a dict the Python `Run` wraps.
+fn check_cycles(cycles: Option<u32>) -> PyResult<()> {
+    if cycles == Some(0) {
+        return Err(error(
+            Kind::Config,
+            "cycles = 0 is invalid: expected at least 1 gait cycle",
+        ));
+    }
+    Ok(())
+}
+
+/// Runs one scenario (the GIL released, Ctrl-C checked every 5 ms); the result is a dict
+/// the Python `Run` wraps, complete or not (the Python layer raises).
 #[pyfunction]
-#[pyo3(signature = (scenario, cycles = None, seed = None, timeseries = true, record_every = 1))]
+#[pyo3(signature = (scenario, cycles = None, seed = None, timeseries = true, record_every = 1, initial_weights = None))]
 pub fn simulate<'py>(
     py: Python<'py>,
     scenario: &Scenario,
@@ -162,65 +425,129 @@ pub fn simulate<'py>(
     seed: Option<u64>,
     timeseries: bool,
     record_every: u64,
+    initial_weights: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    if cycles == Some(0) {
-        return Err(error(
-            Kind::Config,
-            "cycles = 0 is invalid: expected at least 1 gait cycle",
-        ));
-    }
+    check_cycles(cycles)?;
     if record_every == 0 {
         return Err(error(
             Kind::Config,
             "record_every = 0 is invalid: expected 1 or more",
         ));
     }
+    let weights = initial_weights
+        .map(|a| weights_of(a, "initial_weights"))
+        .transpose()?;
     let mut s = scenario.inner.clone();
     if let Some(seed) = seed {
         s.faults.seed = seed;
     }
-    let (summary, series) = py
-        .detach(move || {
-            preflight(&s)?;
-            let options = RunOptions {
+    let (result, signal) = interruptible(py, move |cancel| {
+        let options = preflight(&s).and_then(|()| {
+            Ok(RunOptions {
                 cycles,
-                initial_weights: Some(resolve(&s)?),
-            };
-            let mut columns = Columns {
-                every: record_every,
-                count: 0,
-                columns: Vec::new(),
-                supervisor: Vec::new(),
-                row: Vec::new(),
-            };
-            let summary = if timeseries {
-                cdpr_sim::run(&s, &options, &mut columns)?
-            } else {
-                cdpr_sim::run(&s, &options, &mut ())?
-            };
-            Ok::<_, SimError>((summary, timeseries.then_some(columns)))
-        })
-        .map_err(sim_error)?;
+                initial_weights: Some(match weights {
+                    Some(w) => w,
+                    None => resolve(&s)?,
+                }),
+            })
+        });
+        let options = match options {
+            Ok(o) => o,
+            Err(e) => return (Err(e), None),
+        };
+        if timeseries {
+            let mut columns = Columns::new(record_every);
+            let summary = cdpr_sim::run(&s, &options, &mut Cancel(cancel, &mut columns));
+            (summary, Some(columns))
+        } else {
+            (
+                cdpr_sim::run(&s, &options, &mut Cancel(cancel, &mut ())),
+                None,
+            )
+        }
+    })?;
+    if let Some(signal) = signal {
+        return Err(with_runs(py, signal, PyList::empty(py)));
+    }
+    let (summary, series) = result;
+    if let Some((rows, cables)) = series
+        .as_ref()
+        .and_then(|c| c.out_of_memory.map(|r| (r, c.cables)))
+    {
+        let cols = timeseries::columns(cables).len();
+        return Err(pyo3::exceptions::PyMemoryError::new_err(format!(
+            "the time series does not fit in memory: {rows} rows of {cols} columns are about {} MB; record fewer rows with record_every or run with timeseries=False",
+            (rows as f64 * (8 * (cols - 1) + 1) as f64 / 1e6).round()
+        )));
+    }
+    let summary = summary.map_err(sim_error)?;
     run_dict(py, &summary, series)
 }
 
-/// Runs many scenarios in parallel on `jobs` threads (default: every core), summaries only,
-/// with the GIL released. Every scenario is checked, and the initial weights of each
-/// distinct `initial_weights` resolved once, before any run.
-#[pyfunction]
-#[pyo3(signature = (scenarios, cycles = None, jobs = None))]
-pub fn simulate_many<'py>(
-    py: Python<'py>,
-    scenarios: Vec<PyRef<'py, Scenario>>,
+/// Every scenario checked and its initial weights resolved (each distinct
+/// `initial_weights` once), before any run; `weights` overrides them per scenario.
+fn prepare(
+    list: Vec<cdpr_sim::Scenario>,
+    weights: Vec<Option<Vec<Wrench>>>,
     cycles: Option<u32>,
-    jobs: Option<usize>,
-) -> PyResult<Bound<'py, PyList>> {
-    if cycles == Some(0) {
-        return Err(error(
-            Kind::Config,
-            "cycles = 0 is invalid: expected at least 1 gait cycle",
+) -> Result<Vec<(cdpr_sim::Scenario, RunOptions)>, (String, SimError)> {
+    let mut cache: Vec<((String, std::path::PathBuf), Vec<Wrench>)> = Vec::new();
+    let mut runs = Vec::with_capacity(list.len());
+    for (s, given) in list.into_iter().zip(weights) {
+        preflight(&s).map_err(|e| (s.name.clone(), e))?;
+        let w = match given {
+            Some(w) => w,
+            None => {
+                let key = (s.controller.initial_weights.clone(), s.base_dir.clone());
+                match cache.iter().find(|(k, _)| *k == key) {
+                    Some((_, w)) => w.clone(),
+                    None => {
+                        let w = resolve(&s).map_err(|e| (s.name.clone(), e))?;
+                        cache.push((key, w.clone()));
+                        w
+                    }
+                }
+            }
+        };
+        runs.push((
+            s,
+            RunOptions {
+                cycles,
+                initial_weights: Some(w),
+            },
         ));
     }
+    Ok(runs)
+}
+
+/// Runs `runs` on a pool of `threads`, each stopping when `cancel` is set; `None` for a
+/// run that did not finish because of it.
+fn run_all(
+    runs: &[(cdpr_sim::Scenario, RunOptions)],
+    threads: usize,
+    cancel: &AtomicBool,
+) -> Result<Vec<Option<Result<RunSummary, SimError>>>, SimError> {
+    use rayon::prelude::*;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| SimError::Output(e.to_string()))?;
+    Ok(pool.install(|| {
+        runs.par_iter()
+            .map(|(s, o)| {
+                if cancel.load(Ordering::Relaxed) {
+                    return None;
+                }
+                let r = cdpr_sim::run(s, o, &mut Cancel(cancel, &mut ()));
+                let stopped =
+                    cancel.load(Ordering::Relaxed) && !r.as_ref().is_ok_and(|sum| sum.complete);
+                (!stopped).then_some(r)
+            })
+            .collect()
+    }))
+}
+
+fn threads(jobs: Option<usize>) -> PyResult<usize> {
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = jobs.unwrap_or(cores);
     if !(1..=4 * cores).contains(&threads) {
@@ -232,58 +559,100 @@ pub fn simulate_many<'py>(
             ),
         ));
     }
+    Ok(threads)
+}
+
+/// Runs many scenarios in parallel on `jobs` threads (default: every core), summaries only,
+/// with the GIL released and Ctrl-C checked every 5 ms. Every scenario is checked, and the
+/// initial weights of each distinct `initial_weights` resolved once, before any run;
+/// `initial_weights` (one `(L, 3)` array for all, or a list with one array or `None` per
+/// scenario) replaces them. Returns one dict per scenario, complete or not.
+#[pyfunction]
+#[pyo3(signature = (scenarios, cycles = None, jobs = None, initial_weights = None))]
+pub fn simulate_many<'py>(
+    py: Python<'py>,
+    scenarios: Vec<PyRef<'py, Scenario>>,
+    cycles: Option<u32>,
+    jobs: Option<usize>,
+    initial_weights: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyList>> {
+    check_cycles(cycles)?;
+    let threads = threads(jobs)?;
     let list: Vec<cdpr_sim::Scenario> = scenarios.iter().map(|s| s.inner.clone()).collect();
-    let summaries = py
-        .detach(move || {
-            use rayon::prelude::*;
-            let mut cache: Vec<((String, std::path::PathBuf), Vec<Wrench>)> = Vec::new();
-            let mut runs = Vec::with_capacity(list.len());
-            for s in list {
-                preflight(&s).map_err(|e| (s.name.clone(), e))?;
-                let key = (s.controller.initial_weights.clone(), s.base_dir.clone());
-                let w = match cache.iter().find(|(k, _)| *k == key) {
-                    Some((_, w)) => w.clone(),
-                    None => {
-                        let w = resolve(&s).map_err(|e| (s.name.clone(), e))?;
-                        cache.push((key, w.clone()));
-                        w
-                    }
-                };
-                runs.push((
-                    s,
-                    RunOptions {
-                        cycles,
-                        initial_weights: Some(w),
-                    },
-                ));
+    let weights: Vec<Option<Vec<Wrench>>> = match initial_weights {
+        None => vec![None; list.len()],
+        Some(w) if w.is_instance_of::<PyList>() || w.is_instance_of::<pyo3::types::PyTuple>() => {
+            let items: Vec<Bound<'py, PyAny>> = w.extract()?;
+            // a list of arrays (or None), one per scenario; a nested list of numbers is one array
+            let per_run = items.first().is_some_and(|x| {
+                x.is_none()
+                    || x.hasattr("shape").unwrap_or(false)
+                    || x.extract::<Vec<Vec<f64>>>().is_ok()
+            });
+            if per_run {
+                if items.len() != list.len() {
+                    return Err(error(
+                        Kind::Config,
+                        format!(
+                            "initial_weights has {} entries for {} scenarios: give one per scenario or one array for all",
+                            items.len(),
+                            list.len()
+                        ),
+                    ));
+                }
+                items
+                    .iter()
+                    .map(|x| {
+                        (!x.is_none())
+                            .then(|| weights_of(x, "initial_weights"))
+                            .transpose()
+                    })
+                    .collect::<PyResult<_>>()?
+            } else {
+                vec![Some(weights_of(w, "initial_weights")?); list.len()]
             }
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .map_err(|e| (String::new(), SimError::Output(e.to_string())))?;
-            pool.install(|| {
-                runs.par_iter()
-                    .map(|(s, o)| cdpr_sim::run(s, o, &mut ()).map_err(|e| (s.name.clone(), e)))
-                    .collect::<Result<Vec<_>, _>>()
-            })
-        })
-        .map_err(|(name, e)| {
-            let kind = match e {
-                SimError::File { .. } | SimError::UnknownScenario(_) => Kind::File,
-                _ => Kind::Config,
-            };
+        }
+        Some(w) => vec![Some(weights_of(w, "initial_weights")?); list.len()],
+    };
+    let (result, signal) = interruptible(py, move |cancel| {
+        let runs = prepare(list, weights, cycles)?;
+        run_all(&runs, threads, cancel).map_err(|e| (String::new(), e))
+    })?;
+    let results = result.map_err(|(name, e)| {
+        let kind = match e {
+            SimError::File { .. } | SimError::UnknownScenario(_) => Kind::File,
+            _ => Kind::Config,
+        };
+        if name.is_empty() {
+            error(kind, e.to_string())
+        } else {
             error(kind, format!("scenario `{name}`: {e}"))
-        })?;
+        }
+    });
+    let results = match (results, signal) {
+        (Err(_), Some(signal)) => return Err(with_runs(py, signal, PyList::empty(py))),
+        (Err(e), None) => return Err(e),
+        (Ok(r), signal) => (r, signal),
+    };
     let out = PyList::empty(py);
-    for s in &summaries {
-        out.append(run_dict(py, s, None)?)?;
+    for r in &results.0 {
+        match r {
+            None => out.append(py.None())?,
+            Some(Ok(s)) => out.append(run_dict(py, s, None)?)?,
+            // checked before any run, so an error here is the run's own
+            Some(Err(e)) => out.append(error(Kind::Simulation, e.to_string()).value(py))?,
+        }
     }
-    Ok(out)
+    match results.1 {
+        Some(signal) => Err(with_runs(py, signal, out)),
+        None => Ok(out),
+    }
 }
 
 /// A sweep like `cdpr-aan sweep`: `params` as `"key=start:stop:count"` strings (cartesian
 /// product), both laws when `compare_law`. Returns one dict per point: `values` (key to
-/// value), `law`, and `metrics` (the last cycle's, as in summary.json) or `error`.
+/// value), `law`, and `metrics` (the last cycle's, as in summary.json) or `error`. The GIL
+/// is released and Ctrl-C checked every 5 ms.
 #[pyfunction]
 #[pyo3(signature = (scenario, params, compare_law = false, cycles = None))]
 pub fn sweep<'py>(
@@ -293,6 +662,7 @@ pub fn sweep<'py>(
     compare_law: bool,
     cycles: Option<u32>,
 ) -> PyResult<Bound<'py, PyList>> {
+    check_cycles(cycles)?;
     let ranges = params
         .iter()
         .map(|p| cdpr_sim::sweep::ParamRange::parse(p))
@@ -306,27 +676,69 @@ pub fn sweep<'py>(
         ));
     }
     let base = scenario.inner.clone();
-    let points = py
-        .detach(move || {
-            preflight(&base)?;
-            let reshapes = ranges.iter().any(|p| {
-                p.key.starts_with("controller.neurons") || p.key.starts_with("controller.centre")
-            });
-            let options = RunOptions {
-                cycles,
-                initial_weights: if reshapes {
-                    None
-                } else {
-                    Some(resolve(&base)?)
-                },
-            };
-            cdpr_sim::sweep::sweep(&base, &ranges, compare_law, &options, &|| {})
-        })
-        .map_err(sim_error)?;
-    let json =
-        serde_json::to_string(&points).map_err(|e| error(Kind::Simulation, e.to_string()))?;
-    let parsed = py.import("json")?.call_method1("loads", (json,))?;
-    Ok(parsed.cast_into::<PyList>()?)
+    let threads = threads(None)?;
+    let (result, signal) = interruptible(py, move |cancel| {
+        preflight(&base)?;
+        let reshapes = ranges.iter().any(|p| {
+            p.key.starts_with("controller.neurons") || p.key.starts_with("controller.centre")
+        });
+        let w = if reshapes {
+            None
+        } else {
+            Some(resolve(&base)?)
+        };
+        let grid = cdpr_sim::sweep::grid(&base, &ranges, compare_law)?;
+        let runs: Vec<(cdpr_sim::Scenario, RunOptions)> = grid
+            .iter()
+            .map(|(_, s)| {
+                let initial_weights = match &w {
+                    Some(w) => Some(w.clone()),
+                    None => Some(resolve(s)?),
+                };
+                Ok((
+                    s.clone(),
+                    RunOptions {
+                        cycles,
+                        initial_weights,
+                    },
+                ))
+            })
+            .collect::<Result<_, SimError>>()?;
+        let results = run_all(&runs, threads, cancel)?;
+        Ok::<_, SimError>((grid, results))
+    })?;
+    let (grid, results) = match (result, signal) {
+        (Err(_), Some(signal)) => return Err(with_runs(py, signal, PyList::empty(py))),
+        (Err(e), None) => return Err(sim_error(e)),
+        (Ok(r), None) => r,
+        (Ok((grid, results)), Some(signal)) => {
+            let out = PyList::empty(py);
+            for (point, r) in grid.into_iter().zip(results) {
+                match r {
+                    None => out.append(py.None())?,
+                    Some(r) => out.append(point_object(py, point, r)?)?,
+                }
+            }
+            return Err(with_runs(py, signal, out));
+        }
+    };
+    let out = PyList::empty(py);
+    for (point, r) in grid.into_iter().zip(results) {
+        let r = r.unwrap_or_else(|| Err(interrupted()));
+        out.append(point_object(py, point, r)?)?;
+    }
+    Ok(out)
+}
+
+/// One sweep point as a Python object (through its JSON, as the CLI writes it).
+fn point_object<'py>(
+    py: Python<'py>,
+    point: cdpr_sim::sweep::GridPoint,
+    r: Result<RunSummary, SimError>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let p = cdpr_sim::sweep::point(point, r);
+    let json = serde_json::to_string(&p).map_err(|e| error(Kind::Simulation, e.to_string()))?;
+    py.import("json")?.call_method1("loads", (json,))
 }
 
 /// The time-series columns for a robot of `cables` cables: `(name, unit, description)`.

@@ -3,7 +3,7 @@
 
 use crate::batch::run_batch;
 use crate::metrics::{Convergence, CycleMetrics};
-use crate::run::RunOptions;
+use crate::run::{RunOptions, RunSummary};
 use crate::{Scenario, SimError};
 use cdpr_core::controller::ControlLaw;
 use cdpr_core::supervisor::FaultReason;
@@ -226,32 +226,36 @@ pub fn sweep(
     Ok(points
         .into_iter()
         .zip(results)
-        .map(|((values, s), r)| {
-            let law = s.controller.law;
-            let convergence = r
-                .as_ref()
-                .map(|sum| sum.convergence.clone())
-                .unwrap_or_default();
-            let result = match r {
-                Err(e) => Err(e.to_string()),
-                Ok(sum) if !sum.complete => Err(sum.error.unwrap_or_else(|| "incomplete".into())),
-                Ok(sum) if sum.supervisor.holding() => Err(format!(
-                    "supervisor holding ({})",
-                    sum.supervisor.reason.map_or("", FaultReason::name)
-                )),
-                Ok(sum) => sum
-                    .last_cycle()
-                    .cloned()
-                    .ok_or_else(|| "no cycle".to_string()),
-            };
-            SweepPoint {
-                values,
-                law,
-                result,
-                convergence,
-            }
-        })
+        .map(|(p, r)| point(p, r))
         .collect())
+}
+
+/// The result of one grid point's run: a failed run (error, incomplete, or supervisor
+/// holding) is recorded with its reason.
+pub fn point((values, s): GridPoint, r: Result<RunSummary, SimError>) -> SweepPoint {
+    let law = s.controller.law;
+    let convergence = r
+        .as_ref()
+        .map(|sum| sum.convergence.clone())
+        .unwrap_or_default();
+    let result = match r {
+        Err(e) => Err(e.to_string()),
+        Ok(sum) if !sum.complete => Err(sum.error.unwrap_or_else(|| "incomplete".into())),
+        Ok(sum) if sum.supervisor.holding() => Err(format!(
+            "supervisor holding ({})",
+            sum.supervisor.reason.map_or("", FaultReason::name)
+        )),
+        Ok(sum) => sum
+            .last_cycle()
+            .cloned()
+            .ok_or_else(|| "no cycle".to_string()),
+    };
+    SweepPoint {
+        values,
+        law,
+        result,
+        convergence,
+    }
 }
 
 /// Number of runs a sweep makes (saturating: a product that overflows is `usize::MAX`).

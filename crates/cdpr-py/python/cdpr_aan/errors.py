@@ -14,4 +14,11 @@ class FileError(Error, OSError):
 
 
 class SimulationError(Error, RuntimeError):
-    """A run that failed midway (an unsupervised controller's error, a diverged plant)."""
+    """A run that failed midway (an unsupervised controller's error, a diverged plant).
+
+    ``run`` is the partial ``Run`` (its cycles so far) when the error is a run's; a batch's
+    error also carries ``runs``, the batch's results in input order (``Run`` or this error
+    for each failed one)."""
+
+    run = None
+    runs = None
