@@ -60,8 +60,9 @@ impl Scenario {
         ))
     }
 
+    /// Equal when they describe the same run: the same keys, the same files.
     fn __eq__(&self, other: &Self) -> bool {
-        absolute(&self.inner) == absolute(&other.inner)
+        absolute(&self.inner).to_toml() == absolute(&other.inner).to_toml()
     }
 
     /// A copy with dotted keys set, e.g. `{"controller.rho": 0.1, "subject.kind": "able"}`.

@@ -115,17 +115,15 @@ def test_the_vector_env_matches_single_envs():
     vec._task.sim.reset(0, float(abilities[0]), 0)
     vec._task.sim.reset(1, float(abilities[1]), 0)
     rng = np.random.default_rng(0)
-    for step in range(31):
+    for _ in range(30):  # one cycle: 3 s in steps of 0.1 s
         a = rng.uniform(-5, 5, size=(2, 3)).astype(np.float32)
         v = vec.step(a)
         for i, env in enumerate(singles):
-            if step == 30:
-                # both finished the cycle at step 30 (3 s / 0.1 s); the vector env resets
-                assert v[3][i]
-                continue
             s = env.step(a[i])
             np.testing.assert_array_equal(v[0][i], s[0])
-            assert v[1][i] == s[1]
+            assert v[1][i] == s[1] and v[3][i] == s[3]
+    assert v[3].all(), "both truncated after the cycle"
+    # the next step resets them (autoreset on the next step): the first observation
     obs, reward, terminated, truncated, info = vec.step(np.zeros((2, 3)))
     np.testing.assert_array_equal(obs, np.tile([0, 0, 0, 0, 0, 0, 0, 1], (2, 1)))
     assert (reward == 0).all()
