@@ -1,11 +1,13 @@
 """The Gymnasium environment with two policies that learn nothing, to show the API: zero
-assistance (the bounded AAN law alone) and random assistance. `python gym_policies.py`."""
+assistance (the bounded AAN law alone) and random assistance (uniform within 5% of the
+Remark 5 bound, in N and N m on the body; seeded). `python gym_policies.py`."""
 
 import numpy as np
 
 from cdpr_aan.gym import GaitAssistEnv
 
 env = GaitAssistEnv()
+env.action_space.seed(7)
 for name in ["zero", "random"]:
     obs, info = env.reset(seed=7)
     total, effort, steps, done = 0.0, 0.0, 0, False

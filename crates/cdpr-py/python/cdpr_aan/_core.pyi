@@ -1,13 +1,31 @@
 # Types of the native module cdpr_aan._core, with the units of every quantity (SI: m, rad,
 # kg, N, N m, s). The Rust source (crates/cdpr-py/src) carries the same docstrings.
 import os
-from typing import Any, Sequence
+from typing import Any, Sequence, final
+
+from typing_extensions import Self
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __version__: str
+__all__ = [
+    "__version__",
+    "ControlLoop",
+    "Controller",
+    "PeriodReport",
+    "Robot",
+    "Scenario",
+    "Stepper",
+    "VecStepper",
+    "simulate",
+    "simulate_many",
+    "sweep",
+    "timeseries_columns",
+    "_controller_from_state",
+]
 
+@final
 class Robot:
     """A planar cable-driven parallel robot (4 to 8 cables), SI units."""
 
@@ -43,10 +61,11 @@ class Robot:
         ``method``: ``"bounded"`` or ``"paper"`` (eq. (9), 4 cables)."""
     def __reduce__(self) -> tuple[Any, ...]: ...
 
+@final
 class Controller:
     """The AAN (eq. (10)) or PD-type (eq. (23)) law alone, for a lab's own loop."""
 
-    def __init__(self, config: dict[str, Any] | None = None) -> None:
+    def __new__(cls, config: dict[str, Any] | None = None) -> Self:
         """A controller from the keys of a scenario's ``[controller]`` section (the paper's
         Table 1 and the 5 ms e_ddot filter for any key left out)."""
     def step(
@@ -82,6 +101,7 @@ def _controller_from_state(
     config: str, weights: list[list[float]], previous: list[float] | None, filtered: list[float]
 ) -> Controller: ...
 
+@final
 class Scenario:
     """A simulation description: a built-in (``sim1``, ``sim2``, ``sim3``) or a TOML file."""
 
@@ -108,8 +128,9 @@ class Scenario:
         """The weights it starts from, ``(L, 3)`` (a built-in's ``scenario:NAME`` run once
         per process)."""
     def __reduce__(self) -> tuple[Any, ...]: ...
-    def __eq__(self, other: object) -> bool: ...
+    def __eq__(self, other: object, /) -> bool: ...
 
+@final
 class PeriodReport:
     """What one control period did."""
 
@@ -150,11 +171,12 @@ class PeriodReport:
     def f_hat(self) -> list[float]:
         """The network's part (N, N, N m)."""
 
+@final
 class ControlLoop:
     """A scenario's whole control period (supervisor, law, distribution, rate limit or
     hold) for a lab's own loop; starts in ``ready`` until ``start``."""
 
-    def __init__(self, scenario: Scenario, initial_weights: ArrayLike | None = None) -> None: ...
+    def __new__(cls, scenario: Scenario, initial_weights: ArrayLike | None = None) -> Self: ...
     def step(
         self,
         time: float,
@@ -191,10 +213,11 @@ class ControlLoop:
     def weights(self) -> NDArray[np.float64]:
         """The controller's weights ``W``, ``(L, 3)``."""
 
+@final
 class Stepper:
     """A scenario's simulation advanced a few control periods at a time."""
 
-    def __init__(self, scenario: Scenario, initial_weights: ArrayLike | None = None) -> None: ...
+    def __new__(cls, scenario: Scenario, initial_weights: ArrayLike | None = None) -> Self: ...
     def advance(self, periods: int, assist: Sequence[float]) -> dict[str, Any]:
         """Advances ``periods`` periods with ``assist`` (N, N, N m) added to ``tau0``:
         ``t`` (s), ``error``, ``error_rate``, ``tau0``, ``effort`` (N s),
@@ -209,10 +232,11 @@ class Stepper:
     def dt(self) -> float:
         """The control period (s)."""
 
+@final
 class VecStepper:
     """K simulations of a scenario advanced together in Rust, in parallel."""
 
-    def __init__(self, scenario: Scenario, num_envs: int, initial_weights: ArrayLike | None = None) -> None: ...
+    def __new__(cls, scenario: Scenario, num_envs: int, initial_weights: ArrayLike | None = None) -> Self: ...
     def reset(self, index: int, ability: float, seed: int) -> None:
         """Restarts simulation ``index`` with subject ability ``ability`` (0 to 1) and fault seed."""
     def advance(self, periods: int, assist: ArrayLike, active: Sequence[bool] | None = None) -> dict[str, Any]:
