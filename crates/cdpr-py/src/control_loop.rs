@@ -135,6 +135,9 @@ impl<const N: usize> Loop for Of<N> {
                 TimedMeasurement::new(Measurement { pose, velocity }, valid_at)
             }),
             measured_tensions,
+            // the loop's previous output is what the motors applied; no E-stop input yet
+            applied_tensions: None,
+            estop: false,
             desired: input.desired,
         };
         let r = self.control.step(&period, &mut self.out);

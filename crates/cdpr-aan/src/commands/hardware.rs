@@ -469,7 +469,7 @@ fn serve_n<const N: usize>(
                 live.send("sample", &serde_json::Value::Object(row));
             }
             logged += 1;
-            if let Some(done) = metrics.add(&r) {
+            if let Some(done) = metrics.add(&r, nominal) {
                 print_cycle(&mut console, &done);
             }
         }
@@ -612,7 +612,11 @@ impl Metrics {
     }
 
     /// Adds a period; returns a cycle that just completed.
-    fn add<const N: usize>(&mut self, r: &PeriodRecord<N>) -> Option<CycleMetrics> {
+    fn add<const N: usize>(
+        &mut self,
+        r: &PeriodRecord<N>,
+        robot: &cdpr_core::robot::CableRobot<N>,
+    ) -> Option<CycleMetrics> {
         let cycle = self.cycle_of(r.time);
         let mut finished = None;
         if cycle != self.cycle {
@@ -655,21 +659,29 @@ impl Metrics {
         }
         if let Some(m) = &r.measurement {
             let e = m.pose - r.desired.pose;
+            // without the law in the loop, the effort is what the cables did: -J^T tau of
+            // the tensions sent, at the measured pose (as the simulator counts it)
             let (tau0, f_hat) = if r.controlled {
                 (r.control.tau0, r.control.f_hat)
             } else {
-                (Wrench::zeros(), Wrench::zeros())
+                let held = robot
+                    .kinematics(&m.pose)
+                    .map_or(Wrench::zeros(), |k| -k.cable_wrench(&r.tensions));
+                (held, Wrench::zeros())
             };
-            self.acc.add(&MetricSample {
-                dt: self.dt,
-                error: &e,
-                tau0: &tau0,
-                f_hat: &f_hat,
-                subject: &Wrench::zeros(),
-                gravity: &self.gravity,
-                tensions: r.tensions.as_slice(),
-                saturated: r.saturated,
-            });
+            self.acc.add_in(
+                &MetricSample {
+                    dt: self.dt,
+                    error: &e,
+                    tau0: &tau0,
+                    f_hat: &f_hat,
+                    subject: &Wrench::zeros(),
+                    gravity: &self.gravity,
+                    tensions: r.tensions.as_slice(),
+                    saturated: r.saturated,
+                },
+                r.state,
+            );
             if let Some(margin) = r.closure_margin {
                 self.acc.add_margin(margin);
             }
