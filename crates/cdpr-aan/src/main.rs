@@ -79,6 +79,10 @@ fn main() {
             std::process::exit(1);
         }
         eprintln!("internal error, this is a bug in cdpr-aan (please report it): {info}");
+        if std::thread::current().name() == Some("cdpr-view") {
+            // the view's server: its failure ends its request, never the run it shows
+            return;
+        }
         std::process::exit(101);
     }));
     let cli = Cli::parse();

@@ -1,21 +1,129 @@
 //! Results folders: the lock, the staging folder published in one rename, atomic writes,
 //! and the progress bar.
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::io::{IsTerminal, Write};
 use std::path::{Path, PathBuf};
 
 /// Writes `contents` to `path` atomically: a temporary name in the same folder, then rename,
-/// so an interrupted run never leaves a truncated file.
+/// so an interrupted run never leaves a truncated file, and a failed write (a full disk)
+/// leaves no temporary file.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
     let tmp = path.with_extension(format!(
         "{}.tmp",
         path.extension().and_then(|e| e.to_str()).unwrap_or("out")
     ));
-    std::fs::write(&tmp, contents).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, path)
-        .with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()))?;
+    let written = std::fs::File::create(&tmp).and_then(|mut f| f.write_all(contents));
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("cannot write {}", tmp.display()));
+    }
+    if let Err(e) = std::fs::rename(&tmp, path) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e)
+            .with_context(|| format!("cannot move {} to {}", tmp.display(), path.display()));
+    }
+    Ok(())
+}
+
+/// Whether `dir` holds a `manifest.json` written by this program (the mark of a folder it
+/// made and may replace).
+fn made_by_us(dir: &Path) -> bool {
+    let path = dir.join("manifest.json");
+    let Ok(meta) = std::fs::symlink_metadata(&path) else {
+        return false;
+    };
+    if !meta.is_file() || meta.len() > 16 << 20 {
+        return false;
+    }
+    std::fs::read(&path)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+        .is_some_and(|v| v["tool"] == "cdpr-aan")
+}
+
+/// Whether `target` is the working folder or holds it.
+fn holds_working_folder(target: &Path) -> bool {
+    let (Ok(cwd), Ok(t)) = (
+        std::env::current_dir().and_then(std::fs::canonicalize),
+        std::fs::canonicalize(target),
+    ) else {
+        return false;
+    };
+    cwd.starts_with(t)
+}
+
+/// The rule of every `--out` folder, checked before any work: a new path, an empty folder
+/// or a folder this program made (it holds our `manifest.json`) may be replaced; a file, a
+/// symbolic link, a folder holding anything else, or a folder that holds the working
+/// folder is refused with one sentence naming what is there. Nothing is touched.
+pub fn check_target(target: &Path) -> Result<()> {
+    let shown = target.display();
+    let Ok(meta) = std::fs::symlink_metadata(target) else {
+        return Ok(()); // new: made when published
+    };
+    if meta.file_type().is_symlink() {
+        bail!(
+            "{shown} is a symbolic link: give the real folder (results are never written through a link)"
+        );
+    }
+    if !meta.is_dir() {
+        bail!(
+            "--out {shown} is an existing file ({} bytes), not a results folder: give a new or empty folder (nothing was touched)",
+            meta.len()
+        );
+    }
+    if holds_working_folder(target) {
+        bail!(
+            "--out {shown} is the folder you are in, or holds it: results replace their folder whole, so give a folder of their own, e.g. --out results/run (nothing was touched)"
+        );
+    }
+    let mut entries: Vec<String> = std::fs::read_dir(target)
+        .with_context(|| format!("cannot read {shown}"))?
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if entries.is_empty() || made_by_us(target) {
+        return Ok(());
+    }
+    entries.sort();
+    let more = match entries.len() {
+        1 => String::new(),
+        n => format!(" and {} more", n - 1),
+    };
+    bail!(
+        "--out {shown} holds files this program did not make ({}{more}): results replace their folder whole, so give a new or empty folder (nothing was touched)",
+        entries[0]
+    );
+}
+
+/// The rule of an `--html`-like output file: a new path, or a file this program wrote
+/// (it starts with `mark`); anything else is refused with one sentence.
+pub fn check_target_file(target: &Path, mark: &[u8]) -> Result<()> {
+    let shown = target.display();
+    let Ok(meta) = std::fs::symlink_metadata(target) else {
+        return Ok(());
+    };
+    if meta.file_type().is_symlink() {
+        bail!("{shown} is a symbolic link: give a real file name (nothing was touched)");
+    }
+    if meta.is_dir() {
+        bail!(
+            "{shown} is a folder: give a file name, e.g. {shown}/view.html (nothing was touched)"
+        );
+    }
+    let mut head = vec![0u8; mark.len()];
+    let ours = std::fs::File::open(target)
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head))
+        .is_ok()
+        && head == mark;
+    if !ours {
+        bail!(
+            "{shown} exists and was not written by this program ({} bytes): give a new file name (nothing was touched)",
+            meta.len()
+        );
+    }
     Ok(())
 }
 
@@ -141,19 +249,16 @@ fn take_lock(path: &Path, target: &Path) -> Result<nix::fcntl::Flock<std::fs::Fi
 
 impl OutputFolder {
     /// Locks `target` and makes a fresh staging folder to write into.
+    /// Refuses a target that [`check_target`] refuses, before anything is touched.
     pub fn begin(target: &Path) -> Result<Self> {
+        check_target(target)?;
         let (name, parent) = name_and_parent(target)?;
-        if std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink()) {
-            anyhow::bail!(
-                "{} is a symbolic link: give the real folder (results are never written through a link)",
-                target.display()
-            );
-        }
         let lock = parent.join(format!(".{name}.lock"));
         let held = take_lock(&lock, target)?;
         staged(&lock, true);
         // staging folders of killed runs, now that nobody else writes here; a previous
-        // folder left aside by a crash mid-publish goes back in place first
+        // folder left aside by a crash mid-publish goes back in place first; a recorded
+        // session (which no rerun re-makes) is kept aside, visible, never deleted
         if let Ok(entries) = std::fs::read_dir(&parent) {
             let prefix = format!(".{name}.tmp-");
             for e in entries.flatten() {
@@ -161,7 +266,7 @@ impl OutputFolder {
                 if n.starts_with(&prefix) {
                     if n.ends_with(".old") && !target.exists() {
                         let _ = std::fs::rename(e.path(), target);
-                    } else {
+                    } else if !keep_recorded(&e.path(), target, "a run that died") {
                         let _ = std::fs::remove_dir_all(e.path());
                     }
                 }
@@ -201,9 +306,21 @@ impl OutputFolder {
 
     /// Moves the complete staging folder into place (the old folder, if any, is replaced
     /// in one rename after being moved aside).
+    /// The target is checked again first: files a user put there during the run are never
+    /// replaced (the results are then kept beside it, and the error says where).
     pub fn publish(mut self) -> Result<()> {
         if let Some(staging) = self.staging.take() {
             staged(&staging, false);
+            if let Err(e) = check_target(&self.target) {
+                return Err(match move_aside(&staging, &self.target, "new") {
+                    Some(aside) => e.context(format!(
+                        "{} changed during the run; the results are in {}",
+                        self.target.display(),
+                        aside.display()
+                    )),
+                    None => e,
+                });
+            }
             publish_dir(&staging, &self.target)?;
         }
         Ok(())
@@ -214,13 +331,54 @@ impl Drop for OutputFolder {
     fn drop(&mut self) {
         if let Some(staging) = self.staging.take() {
             staged(&staging, false);
-            let _ = std::fs::remove_dir_all(staging);
+            if !keep_recorded(&staging, &self.target, "this run") {
+                let _ = std::fs::remove_dir_all(staging);
+            }
         }
         staged(&self.lock, false);
         // unlink while still holding it, then release: a waiting writer re-checks the path
         let _ = std::fs::remove_file(&self.lock);
         drop(self.held.take());
     }
+}
+
+/// Keeps a staging folder that holds a recorded `session.mcap` (data of a robot, which no
+/// rerun re-makes): it is moved aside to `<target>.partial-<k>` beside `target` and the
+/// place is said on standard error. Returns whether it was kept. Staging folders without
+/// one hold only what a rerun writes again, and are not kept.
+fn keep_recorded(staging: &Path, target: &Path, whose: &str) -> bool {
+    let recorded = std::fs::symlink_metadata(staging.join("session.mcap"))
+        .is_ok_and(|m| m.is_file() && m.len() > EMPTY_SESSION_BYTES);
+    if !recorded {
+        return false;
+    }
+    match move_aside(staging, target, "partial") {
+        Some(aside) => eprintln!(
+            "note: the unfinished session of {whose} is kept in {} (`cdpr-aan view` opens it)",
+            aside.display()
+        ),
+        None => eprintln!(
+            "note: the unfinished session of {whose} is left in {}",
+            staging.display()
+        ),
+    }
+    true
+}
+
+/// Size of a `session.mcap` with no period in it (its header, schemas and channels) or
+/// less: nothing recorded worth keeping.
+const EMPTY_SESSION_BYTES: u64 = 8 << 10;
+
+/// Renames `staging` to the first free `<target>.<what>-<k>` beside `target`.
+fn move_aside(staging: &Path, target: &Path, what: &str) -> Option<PathBuf> {
+    let name = target
+        .file_name()
+        .map_or("out".into(), |n| n.to_string_lossy().into_owned());
+    let parent = staging.parent().unwrap_or(Path::new("."));
+    (1..10_000)
+        .map(|k| parent.join(format!("{name}.{what}-{k}")))
+        .find(|aside| std::fs::symlink_metadata(aside).is_err())
+        .filter(|aside| std::fs::rename(staging, aside).is_ok())
 }
 
 /// Moves a complete `staging` folder into place at `target`. An existing `target` is

@@ -22,9 +22,26 @@ pub trait RobotFileExt: Sized {
     fn to_commented_toml(&self) -> String;
 }
 
+/// Whether the TOML `text` has a top-level `cables` key (`[[cables]]` or `cables = [...]`).
+fn has_cables_key(text: &str) -> bool {
+    text.parse::<toml::Table>()
+        .is_ok_and(|t| t.contains_key("cables"))
+}
+
 impl RobotFileExt for RobotDescription {
     fn from_toml(text: &str, source: &str) -> Result<Self, SimError> {
         let file: Self = crate::input::parse_toml(text, source)?;
+        // every other key has the paper's value as its default; the cables do not: a file
+        // without them would silently be the paper's robot
+        if !has_cables_key(text) {
+            let lines = text.lines().count().max(1);
+            return Err(SimError::File {
+                path: source.to_string(),
+                message: format!(
+                    "line {lines}: the robot file ends without any [[cables]] table: list its 4 to 8 cables (`cdpr-aan robot` prints a file to edit)"
+                ),
+            });
+        }
         let n = file.cables.len();
         if !(4..=MAX_CABLES).contains(&n) {
             return Err(SimError::CableCount(n));
@@ -50,7 +67,7 @@ impl RobotFileExt for RobotDescription {
         let mut s = String::new();
         s.push_str("# A planar cable-driven parallel robot for cdpr-aan (SI units).\n");
         s.push_str(
-            "# Every key is optional; a missing key takes the value shown (the paper's robot).\n\n",
+            "# Every key but the [[cables]] is optional; a missing key takes the value shown (the paper's robot).\n\n",
         );
         s.push_str(&format!("name = {:?}\n", self.name));
         s.push_str(&format!(

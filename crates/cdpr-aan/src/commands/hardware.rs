@@ -274,9 +274,7 @@ impl Reference for Desired {
 pub fn serve(args: ServeArgs) -> Result<i32> {
     let (mut scenario, cycles) = load(&args.scenario, args.cycles)?;
     let robot_addr = parse_addr(&args.robot, "--robot")?;
-    if args.out.exists() && !args.out.is_dir() {
-        bail!("--out {} exists and is not a folder", args.out.display());
-    }
+    crate::output::check_target(&args.out)?;
     // the link's watchdog replaces the simulator's
     scenario.supervisor.watchdog_periods = scenario.link.watchdog_periods;
     let resolved = Resolved::load(&scenario, None)?;
@@ -299,6 +297,15 @@ fn serve_n<const N: usize>(
     let dt = scenario.simulation.dt;
     let started = Started::now();
     let folder = OutputFolder::begin(&args.out)?;
+    // the view's port is bound before the robot is contacted: a taken port stops here
+    let live = match args.view {
+        Some(port) => Some(crate::view::start_live(
+            port,
+            &scenario.name,
+            &cdpr_sim::robot_file::RobotFile::from_robot(&scenario.name, nominal),
+        )?),
+        None => None,
+    };
     let staging = folder.path().to_path_buf();
     let mut log = SessionLog::create(&staging.join("session.mcap"))?;
     let link = UdpLink::connect(robot_addr)?;
@@ -390,14 +397,6 @@ fn serve_n<const N: usize>(
         }
     });
     let mut metrics = Metrics::new(dt, period, nominal.gravity_wrench());
-    let live = match args.view {
-        Some(port) => Some(crate::view::start_live(
-            port,
-            &scenario.name,
-            &cdpr_sim::robot_file::RobotFile::from_robot(&scenario.name, nominal),
-        )?),
-        None => None,
-    };
     let live_every = ((1.0 / (40.0 * dt)).round() as u64).max(1);
     let mut logged = 0u64;
     loop {
@@ -405,7 +404,7 @@ fn serve_n<const N: usize>(
         while let Ok(r) = records_rx.pop() {
             any = true;
             log.write(&r)?;
-            if let Some((live, _)) = &live
+            if let Some(live) = &live
                 && logged % live_every == 0
             {
                 let row = crate::view::session_row(&session_topics(&r), period);
@@ -439,9 +438,8 @@ fn serve_n<const N: usize>(
         &staging.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )?;
-    if let Some((live, server)) = live {
+    if let Some(live) = live {
         live.finish(&summary);
-        let _ = server.join();
     }
     manifest::write_study_of(
         &staging,

@@ -307,6 +307,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             .out
             .clone()
             .unwrap_or_else(|| crate::default_out(&s.name));
+        crate::output::check_target(&dir)?;
         let total = (options.cycles.unwrap_or(s.cycles) as f64 * s.trajectory()?.period()
             / s.simulation.dt)
             .round() as u64;
@@ -324,16 +325,22 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             options,
             &record,
             progress(total, "simulate"),
-            live.as_ref().map(|(l, _)| l),
+            live.as_ref(),
         )?;
-        if let Some((_, server)) = live {
-            // the page has the run's end; the server stops when its streams close
-            let _ = server.join();
-        }
         print_summary(&summary, &dir);
         return Ok(());
     }
     let base = args.out.clone().unwrap_or_else(|| PathBuf::from("results"));
+    // every folder of the batch is checked before the first run
+    if base.exists() && !base.is_dir() {
+        bail!(
+            "--out {} is an existing file, not a folder for the batch's runs (nothing was touched)",
+            base.display()
+        );
+    }
+    for (s, _) in &runs {
+        crate::output::check_target(&base.join(&s.name))?;
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(super::jobs(args.jobs)?)
         .build()?;

@@ -11,16 +11,21 @@ use cdpr_sim::run::{Observer, RunInfo, SampleView};
 use cdpr_sim::{SimError, timeseries};
 use clap::Args;
 use serde_json::{Value, json};
-use std::io::{BufRead, BufReader, Read};
+use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
 use std::sync::{Arc, Mutex};
 
-const PAGE: &str = include_str!("../web/index.html");
-const SCRIPT: &str = include_str!("../web/view.js");
-const STYLE: &str = include_str!("../web/view.css");
-const UPLOT_JS: &str = include_str!("../web/vendor/uPlot.iife.min.js");
-const UPLOT_CSS: &str = include_str!("../web/vendor/uPlot.min.css");
+mod files;
+mod live;
+mod server;
+
+pub use live::Live;
+
+const PAGE: &str = include_str!("../../web/index.html");
+const SCRIPT: &str = include_str!("../../web/view.js");
+const STYLE: &str = include_str!("../../web/view.css");
+const UPLOT_JS: &str = include_str!("../../web/vendor/uPlot.iife.min.js");
+const UPLOT_CSS: &str = include_str!("../../web/vendor/uPlot.min.css");
 
 /// Most samples of a run sent to the page: longer runs are decimated to this.
 pub const MAX_PAGE_SAMPLES: usize = 20_000;
@@ -87,38 +92,46 @@ fn page(data: Option<&Value>) -> String {
         .replace("<!--DATA-->", &embedded)
 }
 
-/// Opens `timeseries.csv` or `timeseries.csv.gz` of `dir`.
-fn open_series(dir: &Path) -> Result<Option<Box<dyn BufRead>>> {
-    let plain = dir.join("timeseries.csv");
-    if plain.is_file() {
-        let f = std::fs::File::open(&plain)
-            .with_context(|| format!("cannot read {}", plain.display()))?;
-        return Ok(Some(Box::new(BufReader::new(f))));
-    }
-    let gz = dir.join("timeseries.csv.gz");
-    if gz.is_file() {
-        let f =
-            std::fs::File::open(&gz).with_context(|| format!("cannot read {}", gz.display()))?;
-        return Ok(Some(Box::new(BufReader::new(
-            flate2::read::GzDecoder::new(f),
-        ))));
+/// Most bytes of a decompressed `timeseries.csv.gz` the view reads.
+const MAX_DECOMPRESSED_BYTES: u64 = 4 << 30;
+
+/// Longest line of a time series the view reads (a row is a few hundred bytes).
+const MAX_LINE_BYTES: usize = 64 << 10;
+
+/// Opens `timeseries.csv` or `timeseries.csv.gz` of `dir` as lines.
+fn open_series(dir: &Path) -> Result<Option<files::Lines<Box<dyn Read>>>> {
+    for (name, gz) in [("timeseries.csv", false), ("timeseries.csv.gz", true)] {
+        if let Some((f, _)) = files::open(dir, name, files::MAX_FILE_BYTES)? {
+            let what = dir.join(name).display().to_string();
+            let inner: Box<dyn Read> = if gz {
+                Box::new(flate2::read::GzDecoder::new(f).take(MAX_DECOMPRESSED_BYTES))
+            } else {
+                Box::new(f)
+            };
+            return Ok(Some(files::Lines::new(inner, MAX_LINE_BYTES, what)));
+        }
     }
     Ok(None)
 }
 
-/// The time series of `dir`, decimated to at most [`MAX_PAGE_SAMPLES`] rows: a map of the
+/// The time series of `dir`, decimated to at most `max_samples` rows: a map of the
 /// page's columns to arrays, with `supervisor` as state names.
-fn read_series(dir: &Path) -> Result<Option<Value>> {
+fn read_series(dir: &Path, max_samples: usize) -> Result<Option<Value>> {
     let rows = match open_series(dir)? {
         None => return Ok(None),
-        Some(r) => r.lines().count().saturating_sub(1),
+        Some(mut r) => {
+            let mut n = 0usize;
+            while r.next_line()?.is_some() {
+                n += 1;
+            }
+            n.saturating_sub(1)
+        }
     };
-    let every = rows.div_ceil(MAX_PAGE_SAMPLES).max(1);
+    let every = rows.div_ceil(max_samples.max(1)).max(1);
     let Some(mut reader) = open_series(dir)? else {
         return Ok(None);
     };
-    let mut header = String::new();
-    reader.read_line(&mut header)?;
+    let header = reader.next_line()?.unwrap_or_default();
     let names: Vec<String> = header.trim().split(',').map(str::to_string).collect();
     let wanted: Vec<(usize, String)> = names
         .iter()
@@ -129,9 +142,10 @@ fn read_series(dir: &Path) -> Result<Option<Value>> {
     let state = names.iter().position(|n| n == "supervisor");
     let mut columns: Vec<Vec<f64>> = vec![Vec::new(); wanted.len()];
     let mut states: Vec<String> = Vec::new();
-    for (k, line) in reader.lines().enumerate() {
-        let line = line.context("cannot read the time series")?;
-        if k % every != 0 {
+    let mut k = 0usize;
+    while let Some(line) = reader.next_line()? {
+        k += 1;
+        if (k - 1) % every != 0 {
             continue;
         }
         let fields: Vec<&str> = line.split(',').collect();
@@ -147,15 +161,27 @@ fn read_series(dir: &Path) -> Result<Option<Value>> {
     }
     let mut map = serde_json::Map::new();
     for ((_, name), col) in wanted.into_iter().zip(columns) {
-        // JSON has no NaN: nulls (the page draws gaps)
-        let values: Vec<Value> = col
-            .into_iter()
-            .map(|v| if v.is_finite() { json!(v) } else { Value::Null })
-            .collect();
-        map.insert(name, Value::Array(values));
+        map.insert(name, compact_column(col));
     }
     map.insert("supervisor".into(), json!(states));
     Ok(Some(json!({"every": every, "rows": rows, "columns": map})))
+}
+
+/// A column as JSON numbers, rounded to 7 significant digits (far below a pixel of any
+/// plot or of the animation); JSON has no NaN: nulls (the page draws gaps).
+fn compact_column(col: Vec<f64>) -> Value {
+    Value::Array(
+        col.into_iter()
+            .map(|v| {
+                if v.is_finite() {
+                    let r: f64 = format!("{v:.6e}").parse().unwrap_or(v);
+                    json!(r)
+                } else {
+                    Value::Null
+                }
+            })
+            .collect(),
+    )
 }
 
 /// One period of a `serve` session as a row of the page's columns, from the JSON of its
@@ -209,29 +235,32 @@ pub fn session_row(topics: &[(&str, Value)], period: f64) -> serde_json::Map<Str
 const MAX_SESSION_BYTES: u64 = 1 << 30;
 
 /// The time series of a `serve` folder, from `session.mcap`, decimated like [`read_series`].
-fn read_session(dir: &Path) -> Result<Option<Value>> {
+/// A session whose writer died (no footer, a torn last chunk) is read up to its last
+/// complete record and marked `"partial": true`.
+fn read_session(dir: &Path, max_samples: usize) -> Result<Option<Value>> {
     let path = dir.join("session.mcap");
-    let Ok(meta) = std::fs::metadata(&path) else {
+    let Some(bytes) = files::read(dir, "session.mcap", MAX_SESSION_BYTES)? else {
         return Ok(None);
     };
-    if meta.len() > MAX_SESSION_BYTES {
-        bail!(
-            "{}: {} bytes, more than the view reads (1 GB)",
-            path.display(),
-            meta.len()
-        );
-    }
-    let bytes = std::fs::read(&path).with_context(|| format!("cannot read {}", path.display()))?;
-    let period = cdpr_sim::Scenario::resolve(&dir.join("scenario.toml").display().to_string())
+    let period = files::read(dir, "scenario.toml", files::MAX_FILE_BYTES)
         .ok()
+        .flatten()
+        .and_then(|_| {
+            cdpr_sim::Scenario::resolve(&dir.join("scenario.toml").display().to_string()).ok()
+        })
         .and_then(|s| s.trajectory().ok())
         .map_or(3.0, |t| t.period());
     let mut rows: Vec<serde_json::Map<String, Value>> = Vec::new();
     let mut topics: Vec<(&str, Value)> = Vec::with_capacity(5);
     let stream = mcap::MessageStream::new(&bytes)
         .with_context(|| format!("{} is not an MCAP file", path.display()))?;
+    let mut partial = !bytes.ends_with(mcap::MAGIC);
     for message in stream {
-        let message = message.with_context(|| format!("{}: a damaged record", path.display()))?;
+        let Ok(message) = message else {
+            // a writer killed mid-chunk: what came before is whole
+            partial = true;
+            break;
+        };
         let topic = match message.channel.topic.as_str() {
             "/measurement" => "/measurement",
             "/desired" => "/desired",
@@ -252,7 +281,7 @@ fn read_session(dir: &Path) -> Result<Option<Value>> {
     if !topics.is_empty() {
         rows.push(session_row(&topics, period));
     }
-    let every = rows.len().div_ceil(MAX_PAGE_SAMPLES).max(1);
+    let every = rows.len().div_ceil(max_samples.max(1)).max(1);
     let mut columns = serde_json::Map::new();
     for (k, row) in rows.iter().enumerate().filter(|(k, _)| k % every == 0) {
         for (name, v) in row {
@@ -265,7 +294,7 @@ fn read_session(dir: &Path) -> Result<Option<Value>> {
         }
     }
     Ok(Some(
-        json!({"every": every, "rows": rows.len(), "columns": columns}),
+        json!({"every": every, "rows": rows.len(), "columns": columns, "partial": partial}),
     ))
 }
 
@@ -281,48 +310,78 @@ fn robot_json(file: &RobotFile) -> Value {
 }
 
 fn robot_of(dir: &Path) -> Result<RobotFile> {
-    let path = dir.join("robot.toml");
-    if path.is_file() {
-        return RobotFile::load(&path).map_err(Into::into);
+    match files::read(dir, "robot.toml", files::MAX_FILE_BYTES)? {
+        Some(bytes) => {
+            let text = String::from_utf8(bytes)
+                .map_err(|_| anyhow::anyhow!("{}: robot.toml is not UTF-8 text", dir.display()))?;
+            RobotFile::from_toml(&text, &dir.join("robot.toml").display().to_string())
+                .map_err(Into::into)
+        }
+        None => Ok(RobotFile::default()),
     }
-    Ok(RobotFile::default())
 }
 
-/// One run folder as the page's JSON.
-fn run_json(dir: &Path, name: &str) -> Result<Value> {
-    let summary: Value = match std::fs::read(dir.join("summary.json")) {
-        Ok(bytes) => serde_json::from_slice(&bytes)
+/// One run folder as the page's JSON, its time series decimated to `max_samples`.
+fn run_json(dir: &Path, name: &str, max_samples: usize) -> Result<Value> {
+    let summary: Value = match files::read(dir, "summary.json", files::MAX_FILE_BYTES)? {
+        Some(bytes) => serde_json::from_slice(&bytes)
             .with_context(|| format!("{}: summary.json is not JSON", dir.display()))?,
-        Err(_) => Value::Null,
+        None => Value::Null,
     };
+    let series = match read_series(dir, max_samples)? {
+        Some(s) => Some(s),
+        None => read_session(dir, max_samples)?,
+    };
+    let partial = series
+        .as_ref()
+        .is_some_and(|s| s["partial"] == Value::Bool(true));
     Ok(json!({
         "name": name,
         "summary": summary,
         "robot": robot_json(&robot_of(dir)?),
-        "series": match read_series(dir)? {
-            Some(s) => Some(s),
-            None => read_session(dir)?,
-        },
+        "series": series,
+        "partial": partial,
         "dead_zone_m": cdpr_sim::metrics::DEAD_ZONE_M,
     }))
 }
 
+/// Rows of a study table the page shows.
+const MAX_TABLE_ROWS: usize = 5000;
+
 /// A table file of a study folder (`sweep.csv`, `robustness.csv`) as rows of text.
 fn study_table(dir: &Path) -> Result<Option<Value>> {
     for name in ["sweep.csv", "robustness.csv"] {
-        let path = dir.join(name);
-        if let Ok(text) = std::fs::read_to_string(&path) {
-            let mut lines = text.lines();
-            let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-            let rows: Vec<Vec<&str>> = lines.take(5000).map(|l| l.split(',').collect()).collect();
-            return Ok(Some(json!({"file": name, "header": header, "rows": rows})));
+        let Some((f, _)) = files::open(dir, name, files::MAX_FILE_BYTES)? else {
+            continue;
+        };
+        let mut lines = files::Lines::new(f, MAX_LINE_BYTES, dir.join(name).display().to_string());
+        let header: Vec<String> = lines
+            .next_line()?
+            .unwrap_or_default()
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut rows: Vec<Vec<String>> = Vec::new();
+        while rows.len() < MAX_TABLE_ROWS {
+            match lines.next_line()? {
+                Some(l) => rows.push(l.split(',').map(str::to_string).collect()),
+                None => break,
+            }
         }
+        return Ok(Some(json!({"file": name, "header": header, "rows": rows})));
     }
     Ok(None)
 }
 
 /// The runs of a folder: (name, folder).
 type Runs = Vec<(String, PathBuf)>;
+
+/// Whether `d` holds a time series of its own (regular files, not links).
+fn has_series(d: &Path) -> bool {
+    ["timeseries.csv", "timeseries.csv.gz", "session.mcap"]
+        .iter()
+        .any(|f| files::is_file(d, f))
+}
 
 /// What a folder holds: its runs and a study table.
 fn catalogue(dir: &Path) -> Result<(Runs, Option<Value>)> {
@@ -333,22 +392,21 @@ fn catalogue(dir: &Path) -> Result<(Runs, Option<Value>)> {
         );
     }
     let mut runs = Vec::new();
-    let has_series = |d: &Path| {
-        ["timeseries.csv", "timeseries.csv.gz", "session.mcap"]
-            .iter()
-            .any(|f| d.join(f).is_file())
-    };
     if has_series(dir) {
         let name = dir
-            .file_name()
-            .map_or("run".into(), |n| n.to_string_lossy().into_owned());
+            .canonicalize()
+            .ok()
+            .and_then(|d| d.file_name().map(|n| n.to_string_lossy().into_owned()))
+            .unwrap_or_else(|| "run".into());
         runs.push((name, dir.to_path_buf()));
     } else {
+        // the folder's own subfolders: a link to a folder elsewhere is not followed
         let mut subs: Vec<PathBuf> = std::fs::read_dir(dir)
             .with_context(|| format!("cannot read {}", dir.display()))?
             .flatten()
+            .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()))
             .map(|e| e.path())
-            .filter(|p| p.is_dir() && has_series(p))
+            .filter(|p| has_series(p))
             .collect();
         subs.sort();
         for s in subs {
@@ -368,8 +426,23 @@ fn catalogue(dir: &Path) -> Result<(Runs, Option<Value>)> {
     Ok((runs, table))
 }
 
+/// The start of every page this program writes, which marks an `--html` file it may replace.
+fn page_mark() -> &'static [u8] {
+    let end = PAGE
+        .find("</title>")
+        .map_or(PAGE.len(), |i| i + "</title>".len());
+    &PAGE.as_bytes()[..end]
+}
+
+/// Most samples of a run embedded by `--html`: the plots are a few thousand pixels wide,
+/// so this is below what a screen shows, and keeps a `reproduce` page small.
+pub const MAX_HTML_SAMPLES: usize = 6_000;
+
 /// `cdpr-aan view DIR`.
 pub fn view(args: ViewArgs) -> Result<()> {
+    if let Some(out) = &args.html {
+        crate::output::check_target_file(out, page_mark())?;
+    }
     let (runs, table) = catalogue(&args.dir)?;
     let index = json!({
         "runs": runs.iter().map(|(n, _)| n).collect::<Vec<_>>(),
@@ -379,7 +452,9 @@ pub fn view(args: ViewArgs) -> Result<()> {
     if let Some(out) = &args.html {
         let mut data = serde_json::Map::new();
         for (name, dir) in &runs {
-            data.insert(name.clone(), run_json(dir, name)?);
+            let run = run_json(dir, name, MAX_HTML_SAMPLES)?;
+            note_partial(&run, dir);
+            data.insert(name.clone(), run);
         }
         let all = json!({"index": index, "runs": data});
         crate::output::write_atomic(out, page(Some(&all)).as_bytes())?;
@@ -389,163 +464,47 @@ pub fn view(args: ViewArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let server = listen(&args.bind, args.port)?;
-    let url = format!("http://{}/", server.server_addr());
+    let cache: Mutex<std::collections::HashMap<String, bytes::Bytes>> = Mutex::default();
+    let runs = Arc::new(runs);
+    let index = bytes::Bytes::from(index.to_string());
+    let routes: server::Routes = Arc::new(move |path: &str| {
+        if path == "/runs.json" {
+            return Some(Ok(index.clone()));
+        }
+        let name = path.strip_prefix("/run/")?.strip_suffix(".json")?;
+        let (name, dir) = runs.iter().find(|(n, _)| n == name)?;
+        if let Some(hit) = cache.lock().ok().and_then(|c| c.get(name).cloned()) {
+            return Some(Ok(hit));
+        }
+        Some(run_json(dir, name, MAX_PAGE_SAMPLES).map(|v| {
+            note_partial(&v, dir);
+            let body = bytes::Bytes::from(v.to_string());
+            if let Ok(mut c) = cache.lock() {
+                c.insert(name.clone(), body.clone());
+            }
+            body
+        }))
+    });
+    let server = server::Server::bind(&args.bind, args.port, Arc::new(page(None)), routes, None)?;
+    let url = format!("http://{}/", server.addr());
     println!("view of {} at {url} (Ctrl-C to stop)", args.dir.display());
     if args.open {
         let _ = std::process::Command::new("xdg-open").arg(&url).spawn();
     }
-    let runs = Arc::new(runs);
-    serve_requests(
-        &server,
-        &|path| match path {
-            "/runs.json" => Some(Ok(("application/json", index.to_string().into_bytes()))),
-            p => p
-                .strip_prefix("/run/")
-                .and_then(|n| n.strip_suffix(".json"))
-                .and_then(|n| runs.iter().find(|(name, _)| name == n))
-                .map(|(name, dir)| {
-                    run_json(dir, name).map(|v| ("application/json", v.to_string().into_bytes()))
-                }),
-        },
-        None,
-    );
+    while !crate::output::interrupted() && server.running() {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    server.stop();
     Ok(())
 }
 
-fn listen(bind: &str, port: u16) -> Result<tiny_http::Server> {
-    let addr = format!("{bind}:{port}");
-    tiny_http::Server::http(&addr).map_err(|e| anyhow::anyhow!("cannot listen on {addr}: {e}"))
-}
-
-type Handler<'a> = dyn Fn(&str) -> Option<Result<(&'static str, Vec<u8>)>> + Sync + 'a;
-
-/// Answers requests until Ctrl-C (or until `live` ends, for a live view): the page and its
-/// assets, what `handler` knows, `/events` when `live` is given.
-fn serve_requests(server: &tiny_http::Server, handler: &Handler<'_>, live: Option<&Live>) {
-    let header = |k: &str, v: &str| tiny_http::Header::from_bytes(k.as_bytes(), v.as_bytes()).ok();
-    loop {
-        if crate::output::interrupted() || live.is_some_and(Live::ended) {
-            return;
-        }
-        let request = match server.recv_timeout(std::time::Duration::from_millis(100)) {
-            Ok(Some(r)) => r,
-            Ok(None) => continue,
-            Err(_) => return,
-        };
-        let path = request.url().split('?').next().unwrap_or("/").to_string();
-        if path == "/events"
-            && let Some(live) = live
-        {
-            let reader = live.subscribe();
-            let mut response = tiny_http::Response::new(
-                tiny_http::StatusCode(200),
-                Vec::new(),
-                reader,
-                None,
-                None,
-            );
-            for h in [
-                header("Content-Type", "text/event-stream"),
-                header("Cache-Control", "no-cache"),
-            ]
-            .into_iter()
-            .flatten()
-            {
-                response.add_header(h);
-            }
-            std::thread::spawn(move || {
-                let _ = request.respond(response);
-            });
-            continue;
-        }
-        let (status, kind, body) = match path.as_str() {
-            "/" | "/index.html" => (200, "text/html; charset=utf-8", page(None).into_bytes()),
-            p => match handler(p) {
-                Some(Ok((kind, body))) => (200, kind, body),
-                Some(Err(e)) => (500, "text/plain", format!("{e:#}").into_bytes()),
-                None => (404, "text/plain", b"not found".to_vec()),
-            },
-        };
-        let mut response = tiny_http::Response::from_data(body).with_status_code(status);
-        if let Some(h) = header("Content-Type", kind) {
-            response.add_header(h);
-        }
-        let _ = request.respond(response);
-    }
-}
-
-/// The live side of `simulate --view`: samples pushed by the run, fanned out to every
-/// `/events` subscriber as server-sent events.
-#[derive(Clone, Default)]
-pub struct Live {
-    subscribers: Arc<Mutex<Vec<mpsc::SyncSender<Vec<u8>>>>>,
-    done: Arc<std::sync::atomic::AtomicBool>,
-}
-
-impl Live {
-    fn subscribe(&self) -> EventStream {
-        let (tx, rx) = mpsc::sync_channel(256);
-        if let Ok(mut s) = self.subscribers.lock() {
-            s.push(tx);
-        }
-        EventStream {
-            rx,
-            pending: Vec::new(),
-            at: 0,
-        }
-    }
-
-    fn ended(&self) -> bool {
-        self.done.load(std::sync::atomic::Ordering::Relaxed)
-            && self.subscribers.lock().map_or(true, |s| s.is_empty())
-    }
-
-    /// Sends one event to every subscriber (a slow one misses events, never blocks the run).
-    pub fn send(&self, event: &str, data: &Value) {
-        let text = format!("event: {event}\ndata: {data}\n\n").into_bytes();
-        if let Ok(mut subs) = self.subscribers.lock() {
-            subs.retain(|tx| {
-                !matches!(
-                    tx.try_send(text.clone()),
-                    Err(mpsc::TrySendError::Disconnected(_))
-                )
-            });
-        }
-    }
-
-    /// The run is over: an `end` event, then the streams close.
-    pub fn finish(&self, summary: &Value) {
-        self.send("end", summary);
-        if let Ok(mut subs) = self.subscribers.lock() {
-            subs.clear();
-        }
-        self.done.store(true, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-/// An `/events` response body: blocks for the next event; ends when the run ends.
-struct EventStream {
-    rx: mpsc::Receiver<Vec<u8>>,
-    pending: Vec<u8>,
-    at: usize,
-}
-
-impl Read for EventStream {
-    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
-        if self.at >= self.pending.len() {
-            match self.rx.recv() {
-                Ok(next) => {
-                    self.pending = next;
-                    self.at = 0;
-                }
-                Err(_) => return Ok(0),
-            }
-        }
-        let n = buf.len().min(self.pending.len() - self.at);
-        buf[..n].copy_from_slice(&self.pending[self.at..self.at + n]);
-        self.at += n;
-        Ok(n)
+/// Says on standard error that a run's session is partial (its writer died).
+fn note_partial(run: &Value, dir: &Path) {
+    if run["partial"] == Value::Bool(true) {
+        eprintln!(
+            "note: {}/session.mcap is partial (its session did not finish): shown up to its last complete record",
+            dir.display()
+        );
     }
 }
 
@@ -617,38 +576,33 @@ impl Observer for LiveObserver<'_> {
     }
 }
 
-/// Starts the live page server for `simulate --view PORT` on a thread; returns the stream
-/// handle and the thread (which ends after the run's `end` event has gone out).
-pub fn start_live(
-    port: u16,
-    name: &str,
-    robot: &RobotFile,
-) -> Result<(Live, std::thread::JoinHandle<()>)> {
-    let server = listen("127.0.0.1", port)?;
-    let url = format!("http://{}/?live", server.server_addr());
-    println!("live view at {url}");
-    let live = Live::default();
+/// Starts the live page server for `simulate --view PORT` and `serve --view PORT`: the port
+/// is bound here (an error if it cannot be), so a caller checks it before any work. The
+/// returned [`Live`] takes samples without ever blocking; [`Live::finish`] ends the page.
+pub fn start_live(port: u16, name: &str, robot: &RobotFile) -> Result<Live> {
     let info = json!({
         "name": name,
         "robot": robot_json(robot),
         "dead_zone_m": cdpr_sim::metrics::DEAD_ZONE_M,
         "live": true,
     });
-    let index = json!({"runs": [name], "table": Value::Null, "live": true});
-    let stream = live.clone();
-    let handle = std::thread::spawn(move || {
-        let name = info["name"].as_str().unwrap_or_default().to_string();
-        serve_requests(
-            &server,
-            &|path| match path {
-                "/runs.json" => Some(Ok(("application/json", index.to_string().into_bytes()))),
-                p if p == format!("/run/{name}.json") => {
-                    Some(Ok(("application/json", info.to_string().into_bytes())))
-                }
-                _ => None,
-            },
-            Some(&stream),
-        );
+    let index =
+        bytes::Bytes::from(json!({"runs": [name], "table": Value::Null, "live": true}).to_string());
+    let run_path = format!("/run/{name}.json");
+    let info = bytes::Bytes::from(info.to_string());
+    let routes: server::Routes = Arc::new(move |path: &str| match path {
+        "/runs.json" => Some(Ok(index.clone())),
+        p if p == run_path => Some(Ok(info.clone())),
+        _ => None,
     });
-    Ok((live, handle))
+    let hub = live::Hub::new();
+    let server = server::Server::bind(
+        "127.0.0.1",
+        port,
+        Arc::new(page(None)),
+        routes,
+        Some(hub.clone()),
+    )?;
+    println!("live view at http://{}/?live", server.addr());
+    Ok(Live::new(hub, server))
 }
