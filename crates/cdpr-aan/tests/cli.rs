@@ -4,6 +4,11 @@
 
 use std::process::{Command, Output};
 
+#[path = "cli/out_folder.rs"]
+mod out_folder;
+#[path = "cli/view_server.rs"]
+mod view_server;
+
 fn cdpr(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
         .args(args)

@@ -243,14 +243,22 @@
     view.live = true;
     status("live", "live");
     const source = new EventSource("events");
-    let pendingPlot = false;
+    let pendingPlot = false, lastCycle = null;
+    // each (re)connection starts with the history so far: what the page had goes
+    source.addEventListener("start", () => {
+      const c = view.run.cols;
+      for (const k of Object.keys(c)) c[k] = [];
+      view.samples = 0;
+      lastCycle = null;
+      view.i = 0;
+    });
     source.addEventListener("sample", (ev) => {
       const row = JSON.parse(ev.data), c = view.run.cols;
       for (const k of Object.keys(c)) c[k].push(k in row ? row[k] : null);
       view.samples++;
       const follow = view.i >= length() - 2;
       $("scrub").max = Math.max(0, length() - 1);
-      if (c.cycle.length === 1 || $("cycle").options.length !== new Set(c.cycle).size) cycles();
+      if (row.cycle !== lastCycle) { lastCycle = row.cycle; cycles(); }
       if (follow) setIndex(length() - 1);
       let text = `${view.samples} updates, t = ${row.t.toFixed(2)} s`;
       if (row.sequence !== undefined && row.sequence !== null) text += `, robot packet ${row.sequence}`;
@@ -288,7 +296,8 @@
     if (!index.runs.length) { status("study table"); return; }
     return getRun(index.runs[0]).then((run) => {
       load(run);
-      if (index.live || run.live) goLive(); else status("replay");
+      if (index.live || run.live) goLive();
+      else status(run.partial ? "replay of a partial session (its writer died)" : "replay", run.partial ? "ended" : "");
       view.ready = true;
     });
   }).catch((e) => { status("error: " + e, ""); console.error(e); });
