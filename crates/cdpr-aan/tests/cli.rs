@@ -4,6 +4,8 @@
 
 use std::process::{Command, Output};
 
+#[path = "cli/inputs.rs"]
+mod inputs;
 #[path = "cli/out_folder.rs"]
 mod out_folder;
 #[path = "cli/view_server.rs"]
@@ -1109,6 +1111,28 @@ fn reproduce_report_says_what_each_verdict_compared() {
         "fig16_paths.png",
     ] {
         assert!(out.join(f).is_file(), "{f}");
+    }
+    // its page is under 5 MB (decimated for the screen, compressed) and holds every run
+    let html = dir.join("paper.html");
+    let o = cdpr(&[
+        "view",
+        out.to_str().unwrap(),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let size = std::fs::metadata(&html).unwrap().len();
+    eprintln!("view --html of a reproduce folder: {size} bytes");
+    assert!(size < 5_000_000, "{size} bytes");
+    let data = view_server::embedded(&html);
+    for sim in ["sim1", "sim2", "sim3"] {
+        assert!(
+            data["runs"][sim]["series"]["columns"]["t"]
+                .as_array()
+                .unwrap()
+                .len()
+                > 1000
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -7,9 +7,15 @@
   const view = { run: null, i: 0, playing: false, speed: 1, plots: [], samples: 0, live: false };
   window.cdprView = view;
 
-  const embedded = window.CDPR_DATA || null;
-  const getIndex = () => embedded ? Promise.resolve(embedded.index) : fetch("runs.json").then((r) => r.json());
-  const getRun = (name) => embedded ? Promise.resolve(embedded.runs[name]) : fetch("run/" + encodeURIComponent(name) + ".json").then((r) => r.json());
+  // a self-contained file embeds its data gzip-compressed, as base64; the browser inflates it
+  const inflate = (b64) => {
+    const bytes = Uint8Array.from(atob(b64), (ch) => ch.charCodeAt(0));
+    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"));
+    return new Response(stream).json();
+  };
+  const embedded = window.CDPR_DATA_GZ ? inflate(window.CDPR_DATA_GZ) : Promise.resolve(window.CDPR_DATA || null);
+  const getIndex = () => embedded.then((e) => e ? e.index : fetch("runs.json").then((r) => r.json()));
+  const getRun = (name) => embedded.then((e) => e ? e.runs[name] : fetch("run/" + encodeURIComponent(name) + ".json").then((r) => r.json()));
 
   function status(text, kind) {
     const s = $("status");

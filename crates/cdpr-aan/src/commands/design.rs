@@ -374,8 +374,29 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
             super::MAX_RUNS
         );
     }
-    // validate the whole grid before running anything
-    cdpr_sim::sweep::grid(&base, &params, args.compare_law)?;
+    // validate the whole grid before running anything: every point's keys and values, and
+    // every check its run would make before its first step
+    let grid = cdpr_sim::sweep::grid(&base, &params, args.compare_law)?;
+    for (k, (values, s)) in grid.iter().enumerate() {
+        if let Err(e) = cdpr_sim::run::preflight(s) {
+            let mut at: Vec<String> = values
+                .iter()
+                .map(|(key, v)| {
+                    let v = format!("{v:?}");
+                    format!("{key}={}", v.strip_suffix(".0").unwrap_or(&v))
+                })
+                .collect();
+            if args.compare_law {
+                at.push(format!("law {:?}", s.controller.law).to_lowercase());
+            }
+            bail!(
+                "sweep point {} of {} ({}) cannot run: {e}; nothing was run",
+                k + 1,
+                grid.len(),
+                at.join(", ")
+            );
+        }
+    }
     let target = out;
     let started = Started::now();
     let folder = OutputFolder::begin(&target)?;

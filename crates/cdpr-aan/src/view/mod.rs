@@ -74,14 +74,14 @@ pub struct ViewArgs {
     html: Option<PathBuf>,
 }
 
-/// The page with its assets inlined (served and written alike); `data` is embedded when given.
+/// The page with its assets inlined (served and written alike); `data` is embedded when
+/// given, gzip-compressed and in base64 (the page inflates it with the browser's
+/// `DecompressionStream`; base64 has no `<`, so nothing in the data can end the script).
 fn page(data: Option<&Value>) -> String {
     let embedded = match data {
-        // `<` only occurs inside JSON strings, where `\u003c` means the same: no `</script>`
-        // or `<!--` in the data can end or bend the script
         Some(v) => format!(
-            "<script>window.CDPR_DATA = {};</script>",
-            v.to_string().replace('<', "\\u003c")
+            "<script>window.CDPR_DATA_GZ = \"{}\";</script>",
+            base64(&gzip(v.to_string().as_bytes()))
         ),
         None => String::new(),
     };
@@ -90,6 +90,36 @@ fn page(data: Option<&Value>) -> String {
         .replace("/*UPLOT*/", UPLOT_JS)
         .replace("/*SCRIPT*/", SCRIPT)
         .replace("<!--DATA-->", &embedded)
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    use std::io::Write;
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+    // writing to memory cannot fail
+    let _ = e.write_all(bytes);
+    e.finish().unwrap_or_default()
+}
+
+/// Standard base64 (RFC 4648, with padding).
+fn base64(bytes: &[u8]) -> String {
+    const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for k in 0..4 {
+            if k <= chunk.len() {
+                out.push(ABC[(n >> (18 - 6 * k) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
 }
 
 /// Most bytes of a decompressed `timeseries.csv.gz` the view reads.
@@ -605,4 +635,19 @@ pub fn start_live(port: u16, name: &str, robot: &RobotFile) -> Result<Live> {
     )?;
     println!("live view at http://{}/?live", server.addr());
     Ok(Live::new(hub, server))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::base64;
+
+    #[test]
+    fn base64_is_rfc_4648() {
+        assert_eq!(base64(b""), "");
+        assert_eq!(base64(b"f"), "Zg==");
+        assert_eq!(base64(b"fo"), "Zm8=");
+        assert_eq!(base64(b"foo"), "Zm9v");
+        assert_eq!(base64(b"foobar"), "Zm9vYmFy");
+        assert_eq!(base64(&[0xff, 0xfe, 0x00]), "//4A");
+    }
 }

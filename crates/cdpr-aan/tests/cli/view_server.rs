@@ -363,6 +363,45 @@ fn a_killed_serve_session_is_kept_and_opens_as_partial() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.success(), "{err}");
     assert!(err.contains("partial"), "{err}");
-    let page = std::fs::read_to_string(&html).unwrap();
-    assert!(page.contains("\"partial\":true"));
+    let data = embedded(&html);
+    assert_eq!(data["runs"]["run.partial-1"]["partial"], true);
+    assert!(
+        data["runs"]["run.partial-1"]["series"]["rows"]
+            .as_u64()
+            .unwrap()
+            > 100
+    );
+}
+
+/// The data embedded in a page written by `view --html` (gzip, base64).
+pub fn embedded(html: &Path) -> serde_json::Value {
+    let page = std::fs::read_to_string(html).unwrap();
+    let b64 = page
+        .split("window.CDPR_DATA_GZ = \"")
+        .nth(1)
+        .and_then(|r| r.split('"').next())
+        .expect("embedded data");
+    let value = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        b'/' => 63,
+        _ => panic!("not base64: {c}"),
+    };
+    let mut bytes = Vec::new();
+    for chunk in b64.as_bytes().chunks(4) {
+        let n = chunk
+            .iter()
+            .take_while(|&&c| c != b'=')
+            .enumerate()
+            .fold(0u32, |n, (k, &c)| n | u32::from(value(c)) << (18 - 6 * k));
+        let len = chunk.iter().filter(|&&c| c != b'=').count() - 1;
+        bytes.extend_from_slice(&n.to_be_bytes()[1..1 + len]);
+    }
+    let mut json = Vec::new();
+    flate2::read::GzDecoder::new(&bytes[..])
+        .read_to_end(&mut json)
+        .unwrap();
+    serde_json::from_slice(&json).unwrap()
 }
