@@ -405,3 +405,77 @@ pub fn embedded(html: &Path) -> serde_json::Value {
         .unwrap();
     serde_json::from_slice(&json).unwrap()
 }
+
+/// `simulate --view` with hostile clients on its live page (one that subscribes to
+/// `/events` and never reads, 300 pipelined `GET /` unread, a 30 GB declared body): the run
+/// ends by itself and publishes a whole folder; a late page gets the history first.
+#[test]
+fn a_live_run_ends_whatever_its_clients_do() {
+    let dir = scratch("view-live");
+    let out = dir.join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args(["simulate", "sim1", "--cycles", "1", "--view", "0", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    let mut stdout = std::io::BufReader::new(child.stdout.take().unwrap());
+    stdout.read_line(&mut line).unwrap();
+    let port: u16 = line
+        .split("127.0.0.1:")
+        .nth(1)
+        .and_then(|r| r.split('/').next())
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("no port in {line:?}"));
+    let host = format!("127.0.0.1:{port}");
+    let mut deaf_events = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    write!(deaf_events, "GET /events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+    let mut deaf = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    deaf.write_all(
+        format!("GET / HTTP/1.1\r\nHost: {host}\r\n\r\n")
+            .repeat(300)
+            .as_bytes(),
+    )
+    .unwrap();
+    let mut huge = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    write!(
+        huge,
+        "POST / HTTP/1.1\r\nHost: {host}\r\nContent-Length: 30000000000\r\n\r\n"
+    )
+    .unwrap();
+    std::thread::sleep(Duration::from_millis(1500));
+    // a page joining mid-run: `start`, then the samples so far
+    let mut late = TcpStream::connect(("127.0.0.1", port)).unwrap();
+    late.set_read_timeout(Some(Duration::from_secs(10)))
+        .unwrap();
+    write!(late, "GET /events HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+    let mut got = Vec::new();
+    let mut buf = [0u8; 65536];
+    while String::from_utf8_lossy(&got)
+        .matches("event: sample")
+        .count()
+        < 20
+    {
+        let n = late.read(&mut buf).expect("history within 10 s");
+        assert!(n > 0, "stream closed early");
+        got.extend_from_slice(&buf[..n]);
+    }
+    let text = String::from_utf8_lossy(&got);
+    assert!(text.contains("event: start"), "{text}");
+    let start = Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "simulate --view did not end"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success());
+    assert!(out.join("summary.json").is_file() && out.join("timeseries.csv").is_file());
+    drop((deaf_events, deaf, huge, late));
+}
