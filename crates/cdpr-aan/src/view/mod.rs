@@ -466,7 +466,7 @@ fn page_mark() -> &'static [u8] {
 
 /// Most samples of a run embedded by `--html`: the plots are a few thousand pixels wide,
 /// so this is below what a screen shows, and keeps a `reproduce` page small.
-pub const MAX_HTML_SAMPLES: usize = 6_000;
+pub const MAX_HTML_SAMPLES: usize = 12_000;
 
 /// `cdpr-aan view DIR`.
 pub fn view(args: ViewArgs) -> Result<()> {
