@@ -54,7 +54,19 @@ impl View {
         )
         .unwrap();
         let mut all = Vec::new();
-        s.read_to_end(&mut all).expect("an answer within 10 s");
+        let mut buf = [0u8; 65536];
+        loop {
+            match s.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => all.extend_from_slice(&buf[..n]),
+                // a refused connection is reset: no answer (status 0)
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => break,
+                Err(e) => panic!("no answer within 10 s: {e}"),
+            }
+        }
+        if all.len() < 12 {
+            return (0, all);
+        }
         let head_end = all
             .windows(4)
             .position(|w| w == b"\r\n\r\n")
@@ -67,12 +79,19 @@ impl View {
         self.get_as(path, &format!("127.0.0.1:{}", self.port))
     }
 
-    /// Milliseconds for an answer to `/runs.json`, which must be 200.
+    /// Milliseconds for an answer to `/runs.json`, which must be 200 within 10 s (a 503,
+    /// "full", while the server is still admitting a flood, is asked again).
     fn answers(&self) -> f64 {
         let t = Instant::now();
-        let (status, _) = self.get("/runs.json");
-        assert_eq!(status, 200);
-        t.elapsed().as_secs_f64() * 1e3
+        loop {
+            let (status, _) = self.get("/runs.json");
+            if (status == 503 || status == 0) && t.elapsed() < Duration::from_secs(10) {
+                std::thread::sleep(Duration::from_millis(20));
+                continue;
+            }
+            assert_eq!(status, 200);
+            return t.elapsed().as_secs_f64() * 1e3;
+        }
     }
 
     fn alive(&mut self) -> bool {
