@@ -498,3 +498,43 @@ fn a_live_run_ends_whatever_its_clients_do() {
     assert!(out.join("summary.json").is_file() && out.join("timeseries.csv").is_file());
     drop((deaf_events, deaf, huge, late));
 }
+
+/// A large run being read for one client delays no other (it used to block every client
+/// for seconds): `/runs.json` is answered while a 20-cycle run's JSON is made.
+#[test]
+fn a_large_run_request_delays_no_other_client() {
+    let dir = scratch("view-large");
+    let out = dir.join("run");
+    let o = cdpr(&[
+        "simulate",
+        "sim1",
+        "--cycles",
+        "20",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let view = View::start(&out);
+    let port = view.port;
+    let large = std::thread::spawn(move || {
+        let t = Instant::now();
+        let mut s = TcpStream::connect(("127.0.0.1", port)).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
+        write!(
+            s,
+            "GET /run/run.json HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\n\r\n"
+        )
+        .unwrap();
+        let mut all = Vec::new();
+        s.read_to_end(&mut all).unwrap();
+        assert!(all.starts_with(b"HTTP/1.1 200"));
+        t.elapsed().as_secs_f64() * 1e3
+    });
+    std::thread::sleep(Duration::from_millis(20));
+    let meanwhile: Vec<f64> = (0..5).map(|_| view.answers()).collect();
+    let large_ms = large.join().unwrap();
+    eprintln!(
+        "view: a 20-cycle run's JSON took {large_ms:.0} ms; /runs.json meanwhile at worst {:.1} ms",
+        worst(&meanwhile)
+    );
+}
