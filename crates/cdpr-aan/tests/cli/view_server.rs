@@ -538,3 +538,26 @@ fn a_large_run_request_delays_no_other_client() {
         worst(&meanwhile)
     );
 }
+
+/// Ctrl-C ends `view` even with a client that sent 300 requests and never reads.
+#[test]
+fn ctrl_c_ends_the_view_whatever_its_clients_do() {
+    let dir = scratch("view-ctrl-c");
+    let run = run_folder(&dir, "run");
+    let mut view = View::start(&run);
+    let mut deaf = TcpStream::connect(("127.0.0.1", view.port)).unwrap();
+    let one = format!("GET / HTTP/1.1\r\nHost: 127.0.0.1:{}\r\n\r\n", view.port);
+    deaf.write_all(one.repeat(300).as_bytes()).unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let pid = nix::unistd::Pid::from_raw(view.child.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGINT).unwrap();
+    let start = Instant::now();
+    while view.alive() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "view ignored Ctrl-C"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    drop(deaf);
+}
