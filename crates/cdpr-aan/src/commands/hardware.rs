@@ -285,9 +285,8 @@ pub fn serve(args: ServeArgs) -> Result<i32> {
             args.wait
         );
     }
-    if args.out.exists() && !args.out.is_dir() {
-        bail!("--out {} exists and is not a folder", args.out.display());
-    }
+    // a user's folder or file is refused before anything is done
+    crate::output::check_target(&args.out)?;
     let resolved = Resolved::load(&scenario, None)?;
     let n = resolved.robot.cables.len();
     with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(resolved.robot.build::<N>()?).map(|robot| serve_n::<N>(&resolved, &robot, cycles, &args, robot_addr)))?
@@ -462,7 +461,7 @@ fn serve_n<const N: usize>(
                     session_stop.store(true, std::sync::atomic::Ordering::Relaxed);
                 }
             }
-            if let Some((live, _)) = &live
+            if let Some(live) = &live
                 && logged % live_every == 0
             {
                 let row = crate::view::session_row(&session_topics(&r), period);
@@ -519,9 +518,8 @@ fn serve_n<const N: usize>(
             &[("robot_address", serde_json::json!(robot_addr.to_string()))],
         )
     });
-    if let Some((live, server)) = live {
+    if let Some(live) = live {
         live.finish(&summary);
-        let _ = server.join();
     }
     // whatever was logged is published, even after a logging failure
     let published = written.and_then(|()| folder.publish());
