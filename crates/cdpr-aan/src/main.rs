@@ -56,6 +56,18 @@ enum Command {
     /// Run the controller on a robot over UDP (protocol v1): session.mcap and summary.json.
     /// Exit codes: 0 done, 3 robot silent (watchdog), 4 robot ended early, 130 interrupted.
     Serve(commands::hardware::ServeArgs),
+    /// Patients of the session store (pseudonymous IDs): add, list, show, limits, export, delete.
+    Patients {
+        #[command(subcommand)]
+        action: commands::patients::PatientsAction,
+    },
+    /// A patient's progress across sessions: progress.csv, figures with trends, progress.md.
+    Progress(commands::progress::ProgressArgs),
+    /// Studies across sessions: `recovery`, a simulated patient recovering over weeks.
+    Study {
+        #[command(subcommand)]
+        kind: commands::study::StudyKind,
+    },
 }
 
 fn main() {
@@ -107,6 +119,9 @@ fn main() {
         Command::Robustness(a) => commands::safety::robustness(a),
         Command::View(a) => view::view(a),
         Command::Plant(a) => commands::hardware::plant(a),
+        Command::Patients { action } => commands::patients::patients(action),
+        Command::Progress(a) => commands::progress::progress(a),
+        Command::Study { kind } => commands::study::study(kind),
         Command::Serve(a) => match commands::hardware::serve(a) {
             Ok(code) => std::process::exit(code),
             Err(e) => Err(e),

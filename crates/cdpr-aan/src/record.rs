@@ -121,6 +121,10 @@ pub struct Recorder {
     pub first_cycle: Vec<Kept>,
     /// Every `stride`-th sample of the whole run.
     pub decimated: Vec<Kept>,
+    /// Per cycle, the time (s) with the position error inside the dead-zone tunnel
+    /// ([`cdpr_sim::metrics::DEAD_ZONE_M`]): the session store's "time in the dead zone".
+    pub dead_zone_s: Vec<f64>,
+    dt: f64,
     run_stride: u64,
     cycle_stride: u64,
     count: u64,
@@ -162,6 +166,8 @@ impl Recorder {
             previous_cycle: Vec::new(),
             first_cycle: Vec::new(),
             decimated: Vec::new(),
+            dead_zone_s: Vec::new(),
+            dt: 0.0,
             run_stride: 1,
             cycle_stride: 1,
             count: 0,
@@ -211,6 +217,8 @@ fn write_row(w: &mut dyn Write, s: &SampleView<'_>, values: &mut Vec<f64>) -> st
 impl Observer for Recorder {
     fn begin(&mut self, info: &RunInfo) -> Result<(), SimError> {
         self.run_stride = (info.total_steps / RUN_FIGURE_SAMPLES).max(1);
+        self.dt = info.dt;
+        self.dead_zone_s = Vec::with_capacity(info.cycles as usize + 1);
         let per_cycle = (info.period / info.dt).round() as u64 + 1;
         self.cycle_stride = per_cycle.div_ceil(MAX_FIGURE_SAMPLES as u64).max(1);
         self.bar.set_length(info.total_steps);
@@ -240,6 +248,13 @@ impl Observer for Recorder {
         {
             let result = write_row(sink.writer(), s, &mut self.values);
             result.map_err(|e| self.io(e))?;
+        }
+        let cycle = (s.cycle as usize).saturating_sub(1);
+        if self.dead_zone_s.len() <= cycle {
+            self.dead_zone_s.resize(cycle + 1, 0.0);
+        }
+        if (s.state.pose - s.desired.pose).xy().norm() <= cdpr_sim::metrics::DEAD_ZONE_M {
+            self.dead_zone_s[cycle] += self.dt;
         }
         if s.cycle != self.current_cycle {
             if self.current_cycle == 1 {

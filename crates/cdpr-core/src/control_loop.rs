@@ -86,6 +86,30 @@ impl LoopConfig {
     }
 }
 
+/// `tau0` with its assistance beyond weight support scaled down to at most `cap` (N).
+///
+/// The cables apply `-tau0`; its component `s` along the gravity wrench `G` (clamped to
+/// `[0, |G|]`) holds the body's weight, and `tau0 + s G/|G|` is the assistance beyond it
+/// (the split of `cdpr_sim::metrics::CycleMetrics::assistance_integral`). That part is
+/// scaled to norm `cap` when larger; the weight support is kept.
+#[inline]
+pub fn cap_assistance(tau0: &Wrench, gravity: &Wrench, cap: Real) -> Wrench {
+    let g = gravity.norm();
+    let (up, support) = if g > 0.0 {
+        let up = gravity / g;
+        (up, (-tau0).dot(&up).clamp(0.0, g))
+    } else {
+        (Wrench::zeros(), 0.0)
+    };
+    let beyond = tau0 + up * support;
+    let n = beyond.norm();
+    if n > cap {
+        beyond * (cap / n) - up * support
+    } else {
+        *tau0
+    }
+}
+
 /// A measurement and the time at which it was valid (s, on the caller's clock), so that
 /// its age and the time between samples are measured, not guessed.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -229,6 +253,8 @@ pub struct ControlLoop<const N: usize> {
     warm: WarmStart,
     assist: Wrench,
     assist_bound: Option<Wrench>,
+    /// A therapist's cap (N) on the assistance beyond weight support, with `G`.
+    assistance_cap: Option<(Real, Wrench)>,
 }
 
 impl<const N: usize> ControlLoop<N> {
@@ -256,6 +282,7 @@ impl<const N: usize> ControlLoop<N> {
             warm: WarmStart::default(),
             assist: Wrench::zeros(),
             assist_bound: None,
+            assistance_cap: None,
         })
     }
 
@@ -268,6 +295,17 @@ impl<const N: usize> ControlLoop<N> {
     pub fn set_assist(&mut self, assist: Wrench) {
         self.assist = assist.map(|v| if v.is_finite() { v } else { 0.0 });
         self.assist_bound = self.controller.command_bound();
+    }
+
+    /// Caps the assistance beyond weight support at `cap` (N, the norm of the wrench, as
+    /// [`cap_assistance`] splits it), from the next period on; `None` (the default) leaves
+    /// the law's command alone. A therapist's limit: the part of `tau0` that holds the
+    /// body's weight is kept, the rest is scaled down to `cap`. Not part of
+    /// [`ControlLoop::save`]. A cap that is not a positive number is ignored.
+    pub fn set_assistance_cap(&mut self, cap: Option<Real>) {
+        self.assistance_cap = cap
+            .filter(|c| c.is_finite() && *c > 0.0)
+            .map(|c| (c, self.robot.gravity_wrench()));
     }
 
     /// The robot model.
@@ -397,6 +435,7 @@ impl<const N: usize> ControlLoop<N> {
             warm,
             assist,
             assist_bound,
+            assistance_cap,
         } = self;
         let measured = input.measurement.as_ref().map(|m| &m.measurement);
         let mut law =
@@ -408,6 +447,9 @@ impl<const N: usize> ControlLoop<N> {
                         Some(b) => tau0.zip_map(b, |v, b| v.clamp(-b, b)),
                         None => tau0,
                     };
+                }
+                if let Some((cap, gravity)) = assistance_cap {
+                    out.control.tau0 = cap_assistance(&out.control.tau0, gravity, *cap);
                 }
                 let mut sol: TensionSolution<N> = distribute_excluding(
                     kin,

@@ -427,10 +427,13 @@ pub fn control_loop<const N: usize>(
             .enabled
             .then(|| scenario.supervisor.config()),
     };
-    ControlLoop::new(scenario.faults.model(nominal), controller, loop_config).map_err(|e| match e {
-        cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::from(e),
-        other => SimError::Loop(other),
-    })
+    let mut control = ControlLoop::new(scenario.faults.model(nominal), controller, loop_config)
+        .map_err(|e| match e {
+            cdpr_core::control_loop::LoopError::Supervisor(e) => SimError::from(e),
+            other => SimError::Loop(other),
+        })?;
+    control.set_assistance_cap(scenario.limits.assistance_cap);
+    Ok(control)
 }
 
 /// The emulated robot of a loaded scenario on `nominal`: the true plant with the scenario's

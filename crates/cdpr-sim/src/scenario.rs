@@ -58,6 +58,10 @@ pub struct Scenario {
     pub supervisor: SupervisorSection,
     /// The robot link of `cdpr-aan serve` (ignored by `simulate`).
     pub link: LinkSection,
+    /// A therapist's limits on the session (docs/sessions.md); none by default, and then
+    /// not written.
+    #[serde(skip_serializing_if = "LimitsSection::is_none")]
+    pub limits: LimitsSection,
     /// Folder that relative paths are resolved against (the scenario file's folder).
     #[serde(skip)]
     pub base_dir: PathBuf,
@@ -77,6 +81,7 @@ impl Default for Scenario {
             faults: FaultSection::default(),
             supervisor: SupervisorSection::default(),
             link: LinkSection::default(),
+            limits: LimitsSection::default(),
             base_dir: PathBuf::from("."),
         }
     }
@@ -96,6 +101,25 @@ impl Default for LinkSection {
         Self {
             watchdog_periods: 20,
         }
+    }
+}
+
+/// `[limits]`: a therapist's limits that the control loop enforces (the session store's
+/// other limits, the gait period and the dead-zone width, set `trajectory.period` and
+/// `controller.gamma`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct LimitsSection {
+    /// Cap (N) on the norm of the assistance wrench beyond weight support
+    /// (`cdpr_core::control_loop::cap_assistance`). Default: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub assistance_cap: Option<Real>,
+}
+
+impl LimitsSection {
+    /// Whether no limit is set.
+    pub fn is_none(&self) -> bool {
+        self.assistance_cap.is_none()
     }
 }
 
@@ -446,6 +470,14 @@ impl Scenario {
         )?;
         self.faults.validate()?;
         self.supervisor.validate()?;
+        if let Some(c) = self.limits.assistance_cap {
+            check(
+                "limits.assistance_cap",
+                c,
+                c > 0.0,
+                "a cap > 0 N on the assistance beyond weight support",
+            )?;
+        }
         if self.link.watchdog_periods == 0 {
             return Err(field_error(
                 "link.watchdog_periods",

@@ -3,8 +3,11 @@
 pub mod design;
 pub mod hardware;
 pub mod model;
+pub mod patients;
+pub mod progress;
 pub mod safety;
 pub mod sim;
+pub mod study;
 
 use anyhow::{Result, bail};
 

@@ -59,6 +59,19 @@ pub struct SimulateArgs {
     /// Worker threads for batches (default: every core).
     #[arg(long, value_name = "N")]
     jobs: Option<usize>,
+    /// Record the run as a session of this patient in the session store (one scenario,
+    /// no --seeds); the patient's therapist limits are applied first.
+    #[arg(long, value_name = "ID")]
+    patient: Option<String>,
+    /// The session's date, YYYY-MM-DD (default today, UTC), with --patient.
+    #[arg(long, value_name = "DATE", requires = "patient")]
+    date: Option<String>,
+    /// Start from the final weights of the patient's last completed session (same robot
+    /// and law, weights within W_max), with --patient.
+    #[arg(long, requires = "patient")]
+    resume: bool,
+    #[command(flatten)]
+    db: super::patients::DbArgs,
 }
 
 /// Arguments of `reproduce`.
@@ -260,6 +273,9 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             compress: args.compress,
         }
     };
+    if let Some(patient) = &args.patient {
+        return simulate_session(&args, patient, record);
+    }
     let seeds = args.seeds.as_deref().map(parse_seeds).transpose()?;
     let plain = RunOptions {
         cycles: args.cycles,
@@ -392,6 +408,76 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     if failed > 0 {
         bail!("{failed} of {} runs failed", runs.len());
     }
+    Ok(())
+}
+
+/// `simulate --patient ID`: one scenario, the patient's limits applied, resumed from their
+/// last session with `--resume`, recorded in the session store once its folder is published.
+fn simulate_session(args: &SimulateArgs, patient: &str, record: RecordOptions) -> Result<()> {
+    use super::patients;
+    if args.scenarios.len() != 1 || args.seeds.is_some() {
+        bail!("--patient records one session: give one scenario and no --seeds");
+    }
+    if args.view.is_some() {
+        bail!(
+            "--patient and --view together are not supported: record the session, then `cdpr-aan view` its folder"
+        );
+    }
+    cdpr_store::check_patient_id(patient)?;
+    let date = match &args.date {
+        Some(d) => cdpr_store::Date::parse(d)?,
+        None => cdpr_store::Date::today(),
+    };
+    // every check before any file is touched: the store, the patient, the limits, --resume
+    let mut store = args.db.open_existing()?;
+    let base = Scenario::resolve(&args.scenarios[0])?;
+    let prepared = patients::prepare(&store, patient, &base, args.resume)?;
+    let s = &prepared.scenario;
+    let context = || format!("scenario `{}`", s.name);
+    cdpr_sim::run::preflight(s).with_context(context)?;
+    let options = RunOptions {
+        cycles: args.cycles,
+        initial_weights: prepared.initial_weights.clone(),
+    };
+    let options = resolved_weights(s, &options).with_context(context)?;
+    let dir = args
+        .out
+        .clone()
+        .unwrap_or_else(|| crate::default_out(&format!("{}-{patient}-{date}", s.name)));
+    let total = (options.cycles.unwrap_or(s.cycles) as f64 * s.trajectory()?.period()
+        / s.simulation.dt)
+        .round() as u64;
+    let (summary, rec) = simulate_one(
+        s,
+        &dir,
+        &options,
+        &record,
+        progress(total, "simulate"),
+        None,
+    )?;
+    let recording = patients::Recording {
+        patient,
+        date,
+        source: "simulate",
+        dt: s.simulation.dt,
+        dead_zone: Some(&rec.dead_zone_s),
+        limits: prepared.limits.as_ref(),
+    };
+    let id = patients::record_folder(&mut store, &recording, &summary, &dir)?;
+    print_summary(&summary, &dir);
+    let resumed = prepared
+        .resumed_from
+        .map(|(sid, d)| format!(", resumed from session {sid} of {d}"))
+        .unwrap_or_default();
+    let limits = prepared
+        .limits
+        .as_ref()
+        .map(|l| format!(", limits: {}", patients::describe(l)))
+        .unwrap_or_default();
+    println!(
+        "session {id} of patient {patient} on {date} recorded in {}{resumed}{limits}",
+        store.path().display()
+    );
     Ok(())
 }
 
