@@ -4,6 +4,9 @@
 
 use std::process::{Command, Output};
 
+#[path = "cli/sessions.rs"]
+mod sessions;
+
 fn cdpr(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
         .args(args)

@@ -27,7 +27,7 @@ pub const GAIT_PERIOD_RANGE: (Real, Real) = (2.0, 10.0);
 pub const DEAD_ZONE_RANGE: (Real, Real) = (0.01, 0.15);
 
 /// Smallest and largest cap (N) on the assistance beyond weight support.
-pub const ASSISTANCE_CAP_RANGE: (Real, Real) = (1.0, 500.0);
+pub const ASSISTANCE_CAP_RANGE: (Real, Real) = (0.1, 500.0);
 
 /// The paper's dead-zone sharpness `gamma` (1/m^3), whose width is [`DEAD_ZONE_M`].
 const PAPER_GAMMA: Real = 120.0;
@@ -127,7 +127,7 @@ pub struct LimitsArgs {
     /// (sets `controller.gamma`; the paper's 120 1/m^3 is 0.05 m).
     #[arg(long, value_name = "M")]
     dead_zone_width: Option<f64>,
-    /// Cap (N) on the assistance wrench beyond weight support, 1 to 500.
+    /// Cap (N) on the assistance wrench beyond weight support, 0.1 to 500.
     #[arg(long, value_name = "N")]
     assistance_cap: Option<f64>,
     /// Remove every limit (a new record without limits).
@@ -615,9 +615,14 @@ pub fn export(store: &Store, id: &str, out: &Path) -> Result<()> {
         "session,date,cycle,samples,duration_s,effort_n_s,weight_support_n_s,assistance_n_s,nn_effort_n_s,rms_position_error_m,max_position_error_m,dead_zone_s\n",
     );
     let mut all = Vec::new();
+    let first = sessions
+        .iter()
+        .filter_map(|s| Date::parse(&s.data.date).ok())
+        .min()
+        .unwrap_or_else(Date::today);
     for s in &sessions {
         let cycles = store.cycles(s.id)?;
-        csv.push_str(&crate::commands::progress::ProgressRow::of(s, &cycles).csv_line());
+        csv.push_str(&crate::commands::progress::ProgressRow::of(s, &cycles).csv_line_from(first));
         csv.push('\n');
         for c in &cycles {
             cycles_csv.push_str(&format!(

@@ -101,11 +101,6 @@ impl ProgressRow {
         Date::parse(&self.date).map_or(f64::NAN, |d| (d.days() - first.days()) as f64)
     }
 
-    /// The CSV line (no day column: see [`ProgressRow::csv_line_from`]).
-    pub fn csv_line(&self) -> String {
-        self.csv_line_from(Date::parse(&self.date).unwrap_or(Date::today()))
-    }
-
     /// The CSV line with the day counted from `first`.
     pub fn csv_line_from(&self, first: Date) -> String {
         format!(
