@@ -87,7 +87,7 @@ fn a_store_of_schema_version_1_is_migrated_keeping_its_rows() {
     }
     let mut store = Store::open(&path).unwrap();
     assert_eq!(store.schema_version().unwrap(), SCHEMA_VERSION);
-    assert!(SCHEMA_VERSION >= 2);
+    const { assert!(SCHEMA_VERSION >= 2) };
     let s = store.sessions("P01").unwrap();
     assert_eq!(s.len(), 1);
     assert_eq!(s[0].data.weights_norm, 0.5);

@@ -249,7 +249,7 @@ const MEASURES: [Measure; 6] = [
         value: |r| Some(r.rms_position_error_m),
     },
     Measure {
-        title: "time in the dead zone (|e_p| <= 0.05 m)",
+        title: "time in the dead zone (position error within 0.05 m)",
         stem: "progress_dead_zone",
         unit: "fraction",
         value: |r| r.dead_zone_fraction,
@@ -297,7 +297,7 @@ fn chart(title: &str, first: Date, label: &str, points: &[(f64, f64)], m: &Measu
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                 (a.min(x), b.max(x))
             });
-        let grid: Vec<f64> = (0..=20).map(|k| lo + (hi - lo) * k as f64 / 20.0).collect();
+        let grid: Vec<f64> = (0..=10).map(|k| lo + (hi - lo) * k as f64 / 10.0).collect();
         let (w, hw) = t.per_week();
         c = c
             .line(
@@ -305,7 +305,7 @@ fn chart(title: &str, first: Date, label: &str, points: &[(f64, f64)], m: &Measu
                 grid.iter().map(|&x| (x, t.at(x))).collect(),
             )
             .line(
-                "95% interval of the trend",
+                "95% interval of the trend (lower)",
                 grid.iter()
                     .map(|&x| (x, t.at(x) - t.half_width(x)))
                     .collect(),
