@@ -92,6 +92,17 @@ impl LoopConfig {
 /// `[0, |G|]`) holds the body's weight, and `tau0 + s G/|G|` is the assistance beyond it
 /// (the split of `cdpr_sim::metrics::CycleMetrics::assistance_integral`). That part is
 /// scaled to norm `cap` when larger; the weight support is kept.
+///
+/// ```
+/// use cdpr_core::control_loop::cap_assistance;
+/// use cdpr_core::math::Wrench;
+/// let g = Wrench::new(0.0, 58.86, 0.0); // the 6 kg body's weight
+/// // the cables hold the weight and push 10 N sideways: the push is capped, the hold kept
+/// let tau0 = Wrench::new(10.0, -58.86, 0.0);
+/// let capped = cap_assistance(&tau0, &g, 4.0);
+/// assert!((capped - Wrench::new(4.0, -58.86, 0.0)).norm() < 1e-12);
+/// assert_eq!(cap_assistance(&tau0, &g, 20.0), tau0);
+/// ```
 #[inline]
 pub fn cap_assistance(tau0: &Wrench, gravity: &Wrench, cap: Real) -> Wrench {
     let g = gravity.norm();

@@ -154,6 +154,7 @@ pub fn patients(action: PatientsAction) -> Result<()> {
             let list = store.patients()?;
             if list.is_empty() {
                 println!("no patients in {}", store.path().display());
+                return Ok(());
             }
             println!("{:<32} {:>8} {:<10}  note", "patient", "sessions", "last");
             for p in list {
