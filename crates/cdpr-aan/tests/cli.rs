@@ -10,6 +10,8 @@ mod inputs;
 mod out_folder;
 #[path = "cli/view_server.rs"]
 mod view_server;
+#[path = "cli/sessions.rs"]
+mod sessions;
 
 fn cdpr(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
