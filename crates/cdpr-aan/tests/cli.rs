@@ -477,6 +477,9 @@ fn serve_against_the_plant_agrees_with_simulate_and_logs_mcap() {
     }
     assert_eq!(per_topic.len(), 5, "{per_topic:?}");
     assert!(per_topic.values().all(|&n| n == periods), "{per_topic:?}");
+    // the final weights, one row per neuron, to start the next session from
+    let weights = std::fs::read_to_string(out.join("weights.csv")).unwrap();
+    assert_eq!(weights.lines().count(), 1 + 9, "{weights}");
 }
 
 /// The same with a robot that measures only cable lengths: serve estimates the pose.

@@ -504,10 +504,13 @@ fn serve_n<const N: usize>(
     {
         sup.extend(extra);
     }
+    let weights = cdpr_sim::weights::to_csv(outcome.control.controller().network().weights());
     let written = write_atomic(
         &staging.join("summary.json"),
         serde_json::to_string_pretty(&summary)?.as_bytes(),
     )
+    // the final weights, to start the next session from (`initial_weights = "weights.csv"`)
+    .and_then(|()| write_atomic(&staging.join("weights.csv"), weights.as_bytes()))
     .and_then(|()| {
         manifest::write_study_of(
             &staging,
