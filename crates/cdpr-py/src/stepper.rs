@@ -138,6 +138,21 @@ fn finite(assist: &[f64; 3]) -> PyResult<Wrench> {
     Ok(Wrench::from(*assist))
 }
 
+/// What `Stepper.advance` returns (see there).
+fn observed_dict<'py>(py: Python<'py>, seen: &Observed) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("t", seen.t)?;
+    d.set_item("error", seen.error)?;
+    d.set_item("error_rate", seen.error_rate)?;
+    d.set_item("tau0", seen.tau0)?;
+    d.set_item("effort", seen.effort)?;
+    d.set_item("error_integral", seen.error_integral)?;
+    d.set_item("state", STATES[seen.state as usize])?;
+    d.set_item("holding", seen.state != 1)?;
+    d.set_item("reason", seen.reason)?;
+    Ok(d)
+}
+
 /// A simulation of a scenario, advanced `periods` control periods per `advance`.
 #[pyclass(module = "cdpr_aan")]
 pub struct Stepper {
@@ -178,17 +193,7 @@ impl Stepper {
         let seen = py
             .detach(|| sim.advance(periods, assist))
             .map_err(sim_error)?;
-        let d = PyDict::new(py);
-        d.set_item("t", seen.t)?;
-        d.set_item("error", seen.error)?;
-        d.set_item("error_rate", seen.error_rate)?;
-        d.set_item("tau0", seen.tau0)?;
-        d.set_item("effort", seen.effort)?;
-        d.set_item("error_integral", seen.error_integral)?;
-        d.set_item("state", STATES[seen.state as usize])?;
-        d.set_item("holding", seen.state != 1)?;
-        d.set_item("reason", seen.reason)?;
-        Ok(d)
+        observed_dict(py, &seen)
     }
 
     /// The Remark 5 bound on `|tau0_i|` (N, N, N m); `None` for the PD-type law.
@@ -359,6 +364,28 @@ impl VecStepper {
         )?;
         d.set_item("reason", seen.iter().map(|o| o.reason).collect::<Vec<_>>())?;
         Ok(d)
+    }
+
+    /// Advances simulation `index` alone, `periods` periods with `assist` (N, N, N m):
+    /// the dict of `Stepper.advance`, without arrays (the single environment's fast path).
+    fn advance_one<'py>(
+        &mut self,
+        py: Python<'py>,
+        index: usize,
+        periods: u32,
+        assist: [f64; 3],
+    ) -> PyResult<Bound<'py, PyDict>> {
+        check_periods(periods)?;
+        let assist = finite(&assist)?;
+        let n = self.envs.len();
+        let env = self.envs.get_mut(index).ok_or_else(|| {
+            error(
+                Kind::Config,
+                format!("index {index} is invalid: expected 0 to {}", n - 1),
+            )
+        })?;
+        let seen = env.advance(periods, assist).map_err(sim_error)?;
+        observed_dict(py, &seen)
     }
 
     /// Number of simulations.

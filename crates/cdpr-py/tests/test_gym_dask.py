@@ -120,8 +120,10 @@ def test_the_vector_env_matches_single_envs():
         v = vec.step(a)
         for i, env in enumerate(singles):
             s = env.step(a[i])
-            np.testing.assert_array_equal(v[0][i], s[0])
-            assert v[1][i] == s[1] and v[3][i] == s[3]
+            # the same simulation; the observation and reward arithmetic of the single
+            # env's fast path may differ in the last bits from numpy's batch
+            np.testing.assert_allclose(v[0][i], s[0], rtol=1e-6, atol=1e-7)
+            assert v[1][i] == pytest.approx(s[1], rel=1e-12, abs=1e-12) and v[3][i] == s[3]
     assert v[3].all(), "both truncated after the cycle"
     # the next step resets them (autoreset on the next step): the first observation
     obs, reward, terminated, truncated, info = vec.step(np.zeros((2, 3)))

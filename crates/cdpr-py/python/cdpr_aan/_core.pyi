@@ -243,6 +243,8 @@ class VecStepper:
         """Advances every active simulation ``periods`` periods with its row of ``assist``
         (``(K, 3)``, N, N, N m): arrays ``t``, ``error``, ``error_rate``, ``tau0``,
         ``effort`` (N s), ``error_integral`` (m s), ``state`` (codes), list ``reason``."""
+    def advance_one(self, index: int, periods: int, assist: Sequence[float]) -> dict[str, Any]:
+        """Advances simulation ``index`` alone (the dict of ``Stepper.advance``)."""
     @property
     def num_envs(self) -> int: ...
     @property

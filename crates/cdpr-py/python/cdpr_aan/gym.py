@@ -141,7 +141,7 @@ class _Task:
         obs = np.clip(obs, -_HIGH, _HIGH)
         err = np.hypot(e[:, 0], e[:, 1])
         outside = np.maximum(0.0, err - self.tolerance) / self.tolerance
-        cost = outside**2 + self.effort_weight * seen["effort"] / self.effort_scale
+        cost = outside * outside + self.effort_weight * seen["effort"] / self.effort_scale
         reward = -np.minimum(cost, STEP_COST_BOUND)
         terminated = seen["state"] != 1
         # a trip costs more than any way of finishing: each of the n - t + 1 steps left
@@ -194,17 +194,46 @@ class GaitAssistEnv(gym.Env):
         return self._task.first_observation(), {"ability": self.ability}
 
     def step(self, action):
+        # the vector path's arithmetic on plain floats: a step costs microseconds, not the
+        # tens of numpy calls of a batch of one
         if not self._started:
             raise gym.error.ResetNeeded("call reset() first")
-        a = self._task.actions(action, 1)
-        obs, reward, terminated, truncated, info = self._task.step(a)
-        if terminated[0] or truncated[0]:
+        task = self._task
+        a = np.asarray(action, dtype=np.float64).reshape(3)
+        if not np.isfinite(a).all():
+            raise ValueError(f"the action must be finite (N, N, N m), got {action!r}")
+        b = task.bound
+        a = [min(max(float(a[i]), -b[i]), b[i]) for i in range(3)]
+        seen = task.sim.advance_one(0, task.k, [-a[0], -a[1], -a[2]])
+        task.t[0] += 1
+        t = int(task.t[0])
+        e, rate = seen["error"], seen["error_rate"]
+        phase = (seen["t"] % task.period) / task.period
+        obs = np.clip(
+            np.array([*e, *rate, np.sin(2 * np.pi * phase), np.cos(2 * np.pi * phase)], dtype=np.float32),
+            -_HIGH,
+            _HIGH,
+        )
+        err = float(np.hypot(e[0], e[1]))
+        outside = max(0.0, err - task.tolerance) / task.tolerance
+        cost = outside * outside + task.effort_weight * seen["effort"] / task.effort_scale
+        reward = -min(cost, STEP_COST_BOUND)
+        terminated = bool(seen["holding"])
+        if terminated:
+            reward -= STEP_COST_BOUND * (task.steps - t + 2)
+        truncated = t >= task.steps and not terminated
+        if terminated or truncated:
             self._started = False
-        one = {k: (v[0] if k not in ("ability",) else float(v[0])) for k, v in info.items()}
-        one["effort"] = float(one["effort"])
-        one["error"] = float(one["error"])
-        one["state"] = str(one["state"])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), one
+        info = {
+            "ability": self.ability,
+            "effort": seen["effort"],
+            "error": err,
+            "state": seen["state"],
+            "trip_reason": seen["reason"],
+            "assistance": np.array(a),
+            "robot_wrench": -np.array(seen["tau0"]),
+        }
+        return obs, float(reward), terminated, truncated, info
 
 
 class GaitAssistVectorEnv(gym.vector.VectorEnv):
