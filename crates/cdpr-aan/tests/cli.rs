@@ -8,10 +8,10 @@ use std::process::{Command, Output};
 mod inputs;
 #[path = "cli/out_folder.rs"]
 mod out_folder;
-#[path = "cli/view_server.rs"]
-mod view_server;
 #[path = "cli/sessions.rs"]
 mod sessions;
+#[path = "cli/view_server.rs"]
+mod view_server;
 
 fn cdpr(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
