@@ -148,8 +148,11 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
                 }
             }
             Operator::Reset => {
+                // back to Ready: the approach to the trajectory's start begins again, and
+                // the trajectory with it (the law never resumes mid-gait from q_d(0))
                 self.control.reset();
                 self.approach = Approach::Waiting;
+                self.trajectory_time = 0.0;
             }
             Operator::Stop => self.stop(Ending::Interrupted),
         }

@@ -472,3 +472,29 @@ fn own_clock_tracks_a_drifting_robot_clock() {
     assert_eq!(first_trip(&records), None);
     assert_eq!(outcome.ending, Ending::Completed);
 }
+
+/// `reset` goes back to Ready: the hold, the approach and the trajectory start again (the
+/// law does not resume mid-gait from the trajectory's start).
+#[test]
+fn reset_starts_the_approach_and_the_trajectory_again() {
+    let clock = MockClock::default();
+    let link = robot(&clock, 0.0, |_| Script::default());
+    let (records, outcome, _) = session(
+        SupervisorConfig::default(),
+        config(1.5),
+        link,
+        clock,
+        &[(600, Operator::Hold), (700, Operator::Reset)],
+    );
+    assert_eq!(records[650].state, SupervisorState::Holding);
+    assert_eq!(records[700].state, SupervisorState::Ready);
+    assert_eq!(records[700].trajectory_time, 0.0);
+    let again = records[700..]
+        .iter()
+        .position(|r| r.state == SupervisorState::Running)
+        .unwrap();
+    assert!(again <= 2, "running again after {again} periods");
+    assert!(records[700 + again].trajectory_time < 2e-3);
+    assert_eq!(outcome.ending, Ending::Completed);
+    assert_eq!(outcome.control.state(), SupervisorState::Running);
+}
