@@ -329,10 +329,13 @@ fn a_killed_serve_session_is_kept_and_opens_as_partial() {
     let dir = scratch("view-killed-serve");
     let mut plant = super::Plant::start("sim1", &["--cycles", "20"]);
     let out = dir.join("run");
+    // the loopback tests' sim1 (a 50-period watchdog): the session must still be writing
+    // when it is killed, on a busy machine too
+    let scenario = super::loopback_scenario(&dir);
     let mut serve = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
         .args([
             "serve",
-            "sim1",
+            scenario.to_str().unwrap(),
             "--robot",
             &plant.addr,
             "--cycles",
