@@ -3,7 +3,7 @@
 // target/browser/. Needs target/release/cdpr-aan and /usr/bin/chromium.
 import { chromium } from "playwright-core";
 import { spawn, execFileSync } from "node:child_process";
-import { mkdirSync, statSync, rmSync } from "node:fs";
+import { mkdirSync, statSync, rmSync, writeFileSync } from "node:fs";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import assert from "node:assert/strict";
@@ -147,8 +147,12 @@ await test("serve --view streams the session live, and its folder replays from s
     plant.stdout.on("data", (d) => { text += d; const m = text.match(/plant listening on (\S+)/); if (m) resolve(m[1]); });
   }));
   const session = path.join(out, "session");
+  // sim1 with a 50-period watchdog: without real-time priority, beside chromium on two
+  // cores, the plant's datagrams can be late by more than the 5 ms default
+  const scenario = path.join(out, "sim1-loopback.toml");
+  writeFileSync(scenario, run("scenario", "show", "sim1") + "\n[supervisor]\nwatchdog_periods = 50\n");
   try {
-    const { url, exited } = await start(["serve", "sim1", "--robot", addr, "--out", session, "--cycles", "1", "--priority", "0", "--view", "0"]);
+    const { url, exited } = await start(["serve", scenario, "--robot", addr, "--out", session, "--cycles", "1", "--priority", "0", "--view", "0"]);
     const { page, errors } = await open(url);
     await page.waitForFunction(() => window.cdprView && window.cdprView.samples > 10, null, { timeout: 10000 });
     assert.equal(await page.textContent("#status"), "live");
