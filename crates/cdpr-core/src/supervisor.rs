@@ -667,8 +667,7 @@ impl<const N: usize> Supervisor<N> {
         desired_pose: &Pose,
     ) -> Result<Checked<N>, FaultReason> {
         let fresh = measurement.filter(|&(_, valid_at)| self.is_fresh(time, valid_at));
-        // a copy (fixed-size, no allocation): the lag filter below updates `self`
-        let c = &self.config.clone();
+        let c = &self.config;
         let Some((m, valid_at)) = fresh else {
             let since = self.last_arrival.unwrap_or(time);
             // half a period of slack absorbs round-off in the caller's clock
@@ -716,7 +715,13 @@ impl<const N: usize> Supervisor<N> {
             }
             // what the robot applied (its echo names the command), else the last output
             if let Some(reference) = applied.or(self.last_output.as_ref()).copied() {
-                let expected = self.lagged(&reference, measured, dt);
+                let expected = lagged(
+                    &mut self.expected,
+                    c.actuator_time_constant,
+                    &reference,
+                    measured,
+                    dt,
+                );
                 let off = (0..N)
                     .any(|i| !self.failed.contains(i) && (measured[i] - expected[i]).abs() > tol);
                 if off {
@@ -746,25 +751,6 @@ impl<const N: usize> Supervisor<N> {
             kin,
             margin,
         ))
-    }
-
-    /// `applied` through the first-order actuator lag (the identity without one); the lag
-    /// starts from the first `measured` tensions (the motors' state before the law is not
-    /// known).
-    fn lagged(&mut self, applied: &Tensions<N>, measured: &Tensions<N>, dt: Real) -> Tensions<N> {
-        let tc = self.config.actuator_time_constant;
-        if !(tc > 0.0) {
-            return *applied;
-        }
-        let alpha = 1.0 - (-dt / tc).exp();
-        // a period's measurement shows the command named by its echo after one period of
-        // the lag: e_k = e_(k-1) + alpha (u_(k-1) - e_(k-1)), from the first measured
-        let next = match self.expected {
-            None => *measured,
-            Some(e) => e + (applied - e) * alpha,
-        };
-        self.expected = Some(next);
-        next
     }
 
     fn accept(&mut self, m: &Measurement, valid_at: Real, time: Real) {
@@ -975,4 +961,28 @@ impl<const N: usize> Supervisor<N> {
         self.last_output = Some(*out);
         feasible
     }
+}
+
+/// `applied` through the first-order actuator lag of time constant `tc` (s; the identity
+/// without one), `expected` holding the filter's state; the lag starts from the first
+/// `measured` tensions (the motors' state before the law is not known).
+fn lagged<const N: usize>(
+    expected: &mut Option<Tensions<N>>,
+    tc: Real,
+    applied: &Tensions<N>,
+    measured: &Tensions<N>,
+    dt: Real,
+) -> Tensions<N> {
+    if !(tc > 0.0) {
+        return *applied;
+    }
+    let alpha = 1.0 - (-dt / tc).exp();
+    // a period's measurement shows the command named by its echo after one period of the
+    // lag: e_k = e_(k-1) + alpha (u_(k-1) - e_(k-1)), from the first measured
+    let next = match *expected {
+        None => *measured,
+        Some(e) => e + (applied - e) * alpha,
+    };
+    *expected = Some(next);
+    next
 }

@@ -339,8 +339,11 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
             }
         }
         // Ready: the approach to the start of the trajectory, then the law
-        let start = reference.desired(0.0).pose;
-        self.approach_step(measurement.as_ref().map(|m| &m.measurement), &start, time);
+        self.approach_step(
+            measurement.as_ref().map(|m| &m.measurement),
+            reference,
+            time,
+        );
         let desired = reference.desired(self.trajectory_time);
         let input = PeriodInput {
             time,
@@ -452,10 +455,11 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
     }
 
     /// Moves Ready's hold toward `start` and starts the law when the body is there.
-    fn approach_step(&mut self, m: Option<&Measurement>, start: &Pose, time: Real) {
+    fn approach_step<R: Reference>(&mut self, m: Option<&Measurement>, reference: &R, time: Real) {
         if self.control.state() != SupervisorState::Ready || self.stopping.is_some() {
             return;
         }
+        let start = &reference.desired(0.0).pose;
         let a = self.config.approach;
         let finite = m.filter(|m| m.pose.iter().all(|v| v.is_finite()));
         match self.approach {
