@@ -471,11 +471,13 @@ impl WarmStart {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSettings {
     /// Semismooth Newton iterations before [`TensionError::NotConverged`]: a cold solve of
-    /// the example robots takes 3-15, a warm one 1-3 (measured by the tests), so 50 leaves
-    /// a margin of three.
+    /// the example robots takes 3-15, a warm one 1-3 (measured by the tests). 500, as in
+    /// v0.2: a budget of 50 x 10 was tried, and a 6-cable robustness run then held in one
+    /// Monte Carlo trial it had tracked, so the smaller budget waits for a check of its
+    /// convergence on hard programmes.
     pub max_iterations: usize,
     /// Damping increases (x10 each) tried per iteration before the step counts as having
-    /// no ascent left: from `1e-9 trace(A A^T)` ten tries reach a plain gradient step.
+    /// no ascent left (40, as in v0.2).
     pub max_step_tries: usize,
     /// Relative residual `|A tau - b| / (1 + |b|)` at which it stops: the active set is
     /// exact once found, so the residual reaches round-off (about 1e-14 for the paper's
@@ -490,8 +492,8 @@ pub struct QpSettings {
 impl QpSettings {
     /// The values above.
     pub const DEFAULT: Self = Self {
-        max_iterations: 50,
-        max_step_tries: 10,
+        max_iterations: 500,
+        max_step_tries: 40,
         residual_tolerance: 1e-11,
         divergence: 1e12,
     };

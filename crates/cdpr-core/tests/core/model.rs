@@ -453,11 +453,10 @@ fn short_numbers_stay_short_and_exact_enough() {
     }
 }
 
-/// The bounded programme's real-time budget: a torque-only command that no admissible
-/// tensions of the 6-cable robot realise ends within [`QpSettings::DEFAULT`]'s 50 x 10
-/// evaluations and is reported `Infeasible` with a Farkas certificate (v0.2 spent up to
-/// 500 x 40 tries, 1.3 ms here, and called a failed line search infeasible without proof);
-/// a feasible command still converges in a few iterations.
+/// The bounded programme's stop: a torque-only command that no admissible tensions of the
+/// 6-cable robot realise is reported `Infeasible` with a Farkas certificate (v0.2 called a
+/// failed line search infeasible without proof); a programme stopped unproven is
+/// `NotConverged`; a feasible command converges within 15 iterations.
 #[test]
 fn an_infeasible_command_is_certified_within_the_budget() {
     use cdpr_core::tension::{QpSettings, TensionError, WarmStart, least_norm_tensions_with};
