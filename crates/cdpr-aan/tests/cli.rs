@@ -6,6 +6,8 @@ use std::process::{Command, Output};
 
 #[path = "cli/benchmark.rs"]
 mod benchmark;
+#[path = "cli/first_session.rs"]
+mod first_session;
 #[path = "cli/hardware_model.rs"]
 mod hardware_model;
 #[path = "cli/inputs.rs"]

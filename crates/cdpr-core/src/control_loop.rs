@@ -429,6 +429,15 @@ impl<const N: usize> ControlLoop<N> {
         }
     }
 
+    /// Declares where the body rests when the session begins: until a pose is measured,
+    /// the supervisor's hold carries the body's weight there (see
+    /// [`Supervisor::set_start_pose`]). Without a supervisor it does nothing.
+    pub fn set_start_pose(&mut self, pose: crate::math::Pose) {
+        if let Some(s) = &mut self.supervisor {
+            s.set_start_pose(pose);
+        }
+    }
+
     /// Declares cable `cable` (0-based) failed: it is left out of the allocation.
     pub fn declare_failed(&mut self, cable: usize) {
         if let Some(s) = &mut self.supervisor {

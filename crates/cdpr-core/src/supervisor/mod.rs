@@ -35,8 +35,11 @@
 //! States ([`SupervisorState`]):
 //! - `Ready` (before `start`): holds the body where it was first measured (gravity plus a
 //!   stiff servo to that pose), never toward an arbitrary pose. Before any measurement it
-//!   sends the lowest tensions. [`Supervisor::set_ready_target`] moves that pose (an
-//!   approach to the start of the trajectory). At `start` the command passes from this
+//!   carries the body's weight at the session's declared start pose
+//!   ([`Supervisor::set_start_pose`]: where the body rests when the session begins), and
+//!   without one it sends the lowest tensions and reports the hold infeasible, so that the
+//!   runtime hands the robot its brakes (END). [`Supervisor::set_ready_target`] moves that
+//!   pose (an approach to the start of the trajectory). At `start` the command passes from this
 //!   hold to the law's along `start_ramp_time`, so the first command never drops the body.
 //! - `Running`: the controller's tensions pass through the checks. Cables named in
 //!   [`Supervisor::failed_cables`] are left out of the allocation (degraded operation).
@@ -46,7 +49,8 @@
 //! - `Holding`: any other fault (or a lost cable the remaining cables cannot survive):
 //!   ramp, within `hold_ramp_time`, from the tensions at the trip to the hold of the last
 //!   valid pose, `tau0 = -G + K_hold (q - q_hold) + D_hold q_dot + I_hold int (q - q_hold) dt`,
-//!   by the bounded method.
+//!   by the bounded method. Without any measured pose the hold is the weight at the declared
+//!   start pose (open loop: the runtime ends such a session within the watchdog).
 //!   When no admissible hold exists the report says so. Failed cables are sent `tau_min`.
 //!
 //! `Degraded` and `Holding` are latched until [`Supervisor::resume`] or [`Supervisor::reset`].
@@ -94,6 +98,9 @@ pub struct Supervisor<const N: usize> {
     trip_tensions: Tensions<N>,
     trip_time: Real,
     hold_pose: Option<Pose>,
+    /// Where the body rests when the session begins (declared, not measured): the hold's
+    /// pose while no pose was ever measured.
+    start_pose: Option<Pose>,
     hold_target: Tensions<N>,
     hold_feasible: bool,
     hold_integral: Vector3,
@@ -128,6 +135,7 @@ impl<const N: usize> Supervisor<N> {
             trip_tensions: Tensions::<N>::repeat(floor),
             trip_time: 0.0,
             hold_pose: None,
+            start_pose: None,
             hold_target: Tensions::<N>::repeat(floor),
             hold_feasible: true,
             hold_integral: Vector3::zeros(),
@@ -281,6 +289,37 @@ impl<const N: usize> Supervisor<N> {
         self.silent = false;
         self.ready_output = None;
         self.ramp_from = None;
+        if let Some(t) = self.weight_at_start() {
+            self.hold_target = t;
+        }
+    }
+
+    /// Declares where the body rests when the session begins (a home fixture, or the
+    /// emulator's initial pose): until a pose is measured, every hold carries the body's
+    /// weight there instead of sending the lowest tensions (which drop it). Kept by
+    /// [`Supervisor::reset`]; a non-finite pose is ignored.
+    pub fn set_start_pose(&mut self, pose: Pose) {
+        if pose.iter().all(|v| v.is_finite()) {
+            self.start_pose = Some(pose);
+            if self.hold_pose.is_none() {
+                self.hold_target = self.weight_at_start().unwrap_or(self.hold_target);
+            }
+        }
+    }
+
+    /// The declared start pose, if any.
+    pub fn start_pose(&self) -> Option<Pose> {
+        self.start_pose
+    }
+
+    /// The tensions that carry the body's weight at the declared start pose, at rest.
+    fn weight_at_start(&mut self) -> Option<Tensions<N>> {
+        let q = self.start_pose?;
+        let saved = self.hold_integral;
+        self.hold_integral = Vector3::zeros();
+        let t = self.hold_tensions(&q, &Twist::zeros(), &q);
+        self.hold_integral = saved;
+        t
     }
 
     /// Moves the pose `Ready` holds the body at (the runtime's approach to the start of
@@ -557,13 +596,16 @@ impl<const N: usize> Supervisor<N> {
     fn begin_ramp(&mut self, time: Real) -> bool {
         self.trip_time = time;
         self.hold_integral = Vector3::zeros();
-        // without a previous command the ramp starts from the lowest tensions
+        // the ramp starts from the last command: the law's, or Ready's hold (a trip before
+        // `start`), else the lowest tensions
         let floor = Tensions::<N>::repeat(self.model.tension_min);
-        self.trip_tensions = self.last_output.unwrap_or(floor);
+        self.trip_tensions = self.last_output.or(self.ready_output).unwrap_or(floor);
         self.hold_target = self.trip_tensions;
-        let hold = self
-            .hold_pose
-            .and_then(|q| self.hold_tensions(&q, &Twist::zeros(), &q));
+        // no pose ever measured: the weight at the declared start pose
+        let hold = match self.hold_pose {
+            Some(q) => self.hold_tensions(&q, &Twist::zeros(), &q),
+            None => self.weight_at_start(),
+        };
         if let Some(t) = hold {
             self.hold_target = t;
         }
@@ -627,7 +669,8 @@ impl<const N: usize> Supervisor<N> {
                 }
             });
         }
-        let mut feasible = self.hold_feasible && self.hold_pose.is_some();
+        let mut feasible =
+            self.hold_feasible && (self.hold_pose.is_some() || self.start_pose.is_some());
         if let (Some(m), Some(target)) = (m, self.hold_pose) {
             match self.hold_tensions(&m.pose, &m.velocity, &target) {
                 Some(t) => {

@@ -255,3 +255,61 @@ fn the_transition_log_counts_what_it_drops() {
     assert_eq!(s.transitions().count(), 16);
     assert_eq!(s.transitions_dropped(), 1 + 2 * 12 - 16);
 }
+
+/// Before the first measured pose the hold needs a pose it does not have: with the
+/// session's declared start pose (where the body rests when the session begins), Ready
+/// carries the body's weight there, a fault in Ready (a pose estimate that fails) holds the
+/// same weight from the first period of its ramp on, and a reset keeps the declared pose.
+/// Without it every cable got `tau_min` (5 N), which on the paper's robot lifts 17 N of the
+/// 58.86 N body: an emulated body fell from y = 0.37 m to -33.5 m in 3 s.
+#[test]
+fn before_any_pose_the_hold_carries_the_weight_at_the_declared_start_pose() {
+    let robot = CableRobot::paper();
+    let weight = robot.gravity_wrench();
+    let kin = robot.kinematics(&pose0()).unwrap();
+    let lifts = |t: &Tensions<4>| {
+        let f = kin.cable_wrench(t);
+        (f - weight).norm() < 1e-6
+    };
+    let mut c = control(robot.clone(), ControllerConfig::paper());
+    c.set_start_pose(pose0());
+    let mut out = PeriodOutput::default();
+    for k in 0..5 {
+        let r = c.step(&input(k as f64 * DT, None, None, pose0()), &mut out);
+        assert_eq!(r.state, SupervisorState::Ready);
+        assert!(
+            r.hold_feasible,
+            "period {k}: the declared pose justifies the hold"
+        );
+        assert!(lifts(&out.tensions), "period {k}: {}", out.tensions);
+    }
+    assert_eq!(
+        c.supervisor().unwrap().hold_pose(),
+        None,
+        "declared, not measured"
+    );
+    assert!(c.external_fault(5.0 * DT, FaultReason::EstimationFailed));
+    for k in 5..70 {
+        let r = c.step(&input(k as f64 * DT, None, None, pose0()), &mut out);
+        assert_eq!(r.state, SupervisorState::Holding);
+        assert!(r.hold_feasible);
+        assert!(
+            lifts(&out.tensions),
+            "period {k} of the hold: {}",
+            out.tensions
+        );
+    }
+    c.reset();
+    let r = c.step(&input(0.0, None, None, pose0()), &mut out);
+    assert!(r.hold_feasible && lifts(&out.tensions), "after a reset");
+    // the first measured pose takes over from the declared one
+    let measured = pose0() + Pose::new(0.01, -0.01, 0.0);
+    c.step(&input(DT, Some(at(measured)), None, pose0()), &mut out);
+    assert_eq!(c.supervisor().unwrap().hold_pose(), Some(measured));
+    // a declared pose that is not finite is ignored
+    let mut c = control(robot.clone(), ControllerConfig::paper());
+    c.set_start_pose(Pose::new(f64::NAN, 0.4, 0.0));
+    let r = c.step(&input(0.0, None, None, pose0()), &mut out);
+    assert!(!r.hold_feasible);
+    assert_eq!(out.tensions, Tensions::<4>::repeat(robot.tension_min));
+}

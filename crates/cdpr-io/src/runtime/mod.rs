@@ -23,6 +23,8 @@
 //! from the hold to the law's command over `start_ramp_time`.
 
 mod clock_watch;
+#[cfg(test)]
+mod estimation_tests;
 mod session;
 #[cfg(test)]
 pub(crate) mod tests;
@@ -35,8 +37,9 @@ use crate::link::{LinkStats, RobotLink};
 
 use cdpr_core::control_loop::{ControlLoop, PeriodReport};
 use cdpr_core::controller::{ControlOutput, DesiredState, Measurement};
+use cdpr_core::estimate::EstimateError;
 use cdpr_core::estimate::LengthEstimator;
-use cdpr_core::math::{Lengths, Real, Tensions};
+use cdpr_core::math::{Lengths, Pose, Real, Tensions};
 use cdpr_core::supervisor::{FaultReason, SupervisorState};
 use hdrhistogram::Histogram;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -155,6 +158,11 @@ pub struct RuntimeConfig {
     /// Measurements whose sequence number jumps further ahead than this are dropped
     /// (counted in [`LinkStats::sequence_jumps`]).
     pub sequence_window: u32,
+    /// Where the body rests when the session begins (m, m, rad): until a pose is measured
+    /// or estimated, the hold carries the body's weight there, and a robot that sends
+    /// lengths has its first estimate started from it. `None`: nothing is declared, and
+    /// before the first pose only the lowest tensions could be sent.
+    pub start_pose: Option<Pose>,
 }
 
 impl RuntimeConfig {
@@ -171,6 +179,7 @@ impl RuntimeConfig {
             clock_step_bound: 0.02,
             period_tolerance: 0.05,
             sequence_window: 50,
+            start_pose: None,
         }
     }
 }
@@ -312,6 +321,10 @@ pub enum Ending {
     /// A fault that leaves nothing to control ended it after the hold: a clock fault, a
     /// failed link, or an approach that did not reach the trajectory.
     Fault(FaultReason),
+    /// The robot sent cable lengths but no pose explained them for longer than the
+    /// watchdog (before the first pose, or after the last good one): the hold at the last
+    /// known pose (or the declared start pose) and END followed.
+    EstimationFailed,
 }
 
 impl Ending {
@@ -323,6 +336,7 @@ impl Ending {
             Self::Interrupted => "interrupted",
             Self::RobotEnded => "robot_ended",
             Self::Fault(_) => "fault",
+            Self::EstimationFailed => "estimation_failed",
         }
     }
 }
@@ -346,8 +360,23 @@ pub struct Outcome<const N: usize> {
     pub robot_period: Option<Real>,
     /// The clock fault that tripped, if any.
     pub clock_fault: Option<ClockFault>,
+    /// How the pose estimate from cable lengths went.
+    pub estimation: EstimationStats,
     /// The control loop at the end (weights, supervisor log).
     pub control: ControlLoop<N>,
+}
+
+/// How the pose estimate from a robot's cable lengths went over a session (all zero for a
+/// robot that sends its pose).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EstimationStats {
+    /// Measurements whose lengths gave a pose.
+    pub estimated: u64,
+    /// Measurements whose lengths no pose explained (the period ran without a pose). Not
+    /// missing: the robot sent them.
+    pub unestimated: u64,
+    /// Why the last estimate failed (its residual and limit), if one did.
+    pub last_error: Option<EstimateError>,
 }
 
 /// The wire mode of a supervisor state (the command's `mode` byte).

@@ -1,8 +1,8 @@
 //! [`Runtime`]: the session loop as a type, one [`Runtime::period`] per control period.
 
 use super::{
-    Clock, ClockFault, ClockMode, ClockWatch, Ending, Operator, Outcome, PeriodRecord, Reference,
-    RuntimeConfig, Sensing, Timing, mode_code,
+    Clock, ClockFault, ClockMode, ClockWatch, Ending, EstimationStats, Operator, Outcome,
+    PeriodRecord, Reference, RuntimeConfig, Sensing, Timing, mode_code,
 };
 use crate::IoError;
 use crate::link::RobotLink;
@@ -72,6 +72,9 @@ pub struct Runtime<const N: usize, L, C> {
     records_dropped: u64,
     ended: Option<Ending>,
     external_trip: Option<FaultReason>,
+    estimation: EstimationStats,
+    /// Session time of the last pose measured or estimated, if any.
+    last_pose_at: Option<Real>,
 }
 
 impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
@@ -86,6 +89,13 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
         config: RuntimeConfig,
     ) -> Result<Self, IoError> {
         let () = FitsWire::<N>::OK;
+        let (mut control, mut sensing) = (control, sensing);
+        if let Some(start) = config.start_pose {
+            control.set_start_pose(start);
+            if let Sensing::Lengths(estimator) = &mut sensing {
+                estimator.set_guess(start);
+            }
+        }
         Ok(Self {
             control,
             link,
@@ -116,6 +126,8 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
             records_dropped: 0,
             ended: None,
             external_trip: None,
+            estimation: EstimationStats::default(),
+            last_pose_at: None,
         })
     }
 
@@ -336,11 +348,43 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
                 lengths = Some(measured);
                 if let Sensing::Lengths(estimator) = &mut self.sensing {
                     match estimator.estimate(&measured, &take(&p.length_rates), dt) {
-                        Ok(m) => measurement = Some(TimedMeasurement::new(m, valid_at)),
-                        Err(_) => {
-                            self.fault(time, FaultReason::EstimationFailed);
+                        Ok(m) => {
+                            self.estimation.estimated += 1;
+                            measurement = Some(TimedMeasurement::new(m, valid_at));
+                        }
+                        Err(e) => {
+                            self.estimation.unestimated += 1;
+                            self.estimation.last_error = Some(e);
+                            // before the first pose, Ready holds the weight at the declared
+                            // start pose and waits (below); after it, the hold of the last
+                            // pose takes over at once
+                            if self.last_pose_at.is_some() {
+                                self.fault(time, FaultReason::EstimationFailed);
+                            }
                         }
                     }
+                }
+            }
+        }
+        if measurement.is_some() {
+            self.last_pose_at = Some(time);
+        }
+        // no pose for longer than the watchdog although the robot sends lengths: hold at
+        // the last known (or declared) pose and end, so that the robot applies its brakes
+        let unestimated = packet.is_some() && lengths.is_some() && measurement.is_none();
+        if unestimated && self.stopping.is_none() {
+            let watchdog = self
+                .control
+                .supervisor()
+                .map_or(5, |s| s.config().watchdog_periods) as Real;
+            let since = self.last_pose_at.unwrap_or(0.0);
+            if time - since > (watchdog + 0.5) * dt {
+                self.fault(time, FaultReason::EstimationFailed);
+                self.stop(Ending::EstimationFailed);
+                if self.last_pose_at.is_none() {
+                    // nothing was ever under control: no ramp to hold open loop, END now
+                    // (after this period's command, the weight at the declared start pose)
+                    self.ended = Some(Ending::EstimationFailed);
                 }
             }
         }
@@ -424,7 +468,12 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
         self.was_running = report.state.is_controlling();
         // the end
         if report.tripped == Some(FaultReason::Watchdog) {
-            self.stop(Ending::Watchdog);
+            // a robot that sends lengths no pose explains is not silent
+            self.stop(if unestimated {
+                Ending::EstimationFailed
+            } else {
+                Ending::Watchdog
+            });
         }
         if packet.is_some_and(|p| p.flags & STATUS_END != 0) {
             self.ended = Some(Ending::RobotEnded);
@@ -549,6 +598,7 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
             records_dropped: self.records_dropped,
             robot_period: self.watch.period(),
             clock_fault: self.clock_fault,
+            estimation: self.estimation,
             control: self.control,
         };
         (outcome, self.link)

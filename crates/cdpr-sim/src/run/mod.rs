@@ -284,6 +284,9 @@ pub fn control_loop<const N: usize>(
             other => SimError::Loop(other),
         })?;
     control.set_assistance_cap(scenario.limits.assistance_cap);
+    // the body rests at the trajectory's start when a session begins (the emulator puts it
+    // there): until a pose is measured, a hold carries its weight there
+    control.set_start_pose(resolved.trajectory.sample(0.0).pose);
     Ok(control)
 }
 

@@ -21,6 +21,10 @@ pub(super) struct Metrics {
     state_periods: [u64; 4],
     /// Periods whose measurement had the robot's E-stop bit set.
     estop_periods: u64,
+    /// Periods of the open cycle with a measured or estimated pose.
+    posed_in_cycle: u64,
+    /// Cycles left out of the metrics: not one period of them had a pose.
+    cycles_without_pose: u32,
 }
 
 impl Metrics {
@@ -38,6 +42,8 @@ impl Metrics {
             hold_infeasible_periods: 0,
             state_periods: [0; 4],
             estop_periods: 0,
+            posed_in_cycle: 0,
+            cycles_without_pose: 0,
         }
     }
 
@@ -58,9 +64,15 @@ impl Metrics {
                 self.acc = CycleAccumulator::new(cycle);
             } else {
                 let m = self.acc.close(self.last_weight_norm, cycle);
-                self.done.push(m.clone());
-                finished = Some(m);
+                // a cycle without one pose has no error, effort or tension to report
+                if self.posed_in_cycle > 0 {
+                    self.done.push(m.clone());
+                    finished = Some(m);
+                } else {
+                    self.cycles_without_pose += 1;
+                }
             }
+            self.posed_in_cycle = 0;
             self.cycle = cycle;
         }
         self.state_periods[cdpr_io::runtime::mode_code(r.report.state) as usize] += 1;
@@ -92,6 +104,7 @@ impl Metrics {
             self.last_weight_norm = r.control.weight_norm;
         }
         if let Some(m) = &r.measurement {
+            self.posed_in_cycle += 1;
             let e = m.pose - r.desired.pose;
             // without the law in the loop, the effort is what the cables did: -J^T tau of
             // the tensions sent, at the measured pose (as the simulator counts it)
@@ -176,6 +189,7 @@ impl Metrics {
             "hold_infeasible_periods": self.hold_infeasible_periods,
             "drift_after_trip_m": self.trip_pose.map(|_| self.drift_after_trip),
             "estop_periods": self.estop_periods,
+            "cycles_without_pose": self.cycles_without_pose,
         })
     }
 
@@ -184,7 +198,12 @@ impl Metrics {
         self.last_weight_norm = w;
         if !self.acc.is_empty() {
             let acc = std::mem::replace(&mut self.acc, CycleAccumulator::new(self.cycle + 1));
-            self.done.push(acc.finish(w));
+            if self.posed_in_cycle > 0 {
+                self.done.push(acc.finish(w));
+            } else {
+                self.cycles_without_pose += 1;
+            }
+            self.posed_in_cycle = 0;
         }
         self.done.clone()
     }
@@ -211,6 +230,7 @@ pub(super) fn summary_json<const N: usize>(
         "ending_reason": match o.ending {
             Ending::Fault(r) => Some(r.name()),
             Ending::Watchdog => Some("watchdog"),
+            Ending::EstimationFailed => Some("estimation_failed"),
             _ => None,
         },
         "clock_fault": o.clock_fault.map(|f| f.to_string()),
@@ -244,6 +264,16 @@ pub(super) fn summary_json<const N: usize>(
             "sequence_jumps": o.link.sequence_jumps,
             "transient_errors": o.link.transient_errors,
             "missing_periods": o.link.missing,
+            "unestimated_periods": o.estimation.unestimated,
+        },
+        "estimation": {
+            "estimated": o.estimation.estimated,
+            "unestimated": o.estimation.unestimated,
+            "last_residual_m": match o.estimation.last_error {
+                Some(cdpr_core::estimate::EstimateError::Inconsistent { residual, .. }) => Some(residual),
+                _ => None,
+            },
+            "last_error": o.estimation.last_error.map(|e| e.to_string()),
         },
         "timing": {
             "unit": "microseconds",

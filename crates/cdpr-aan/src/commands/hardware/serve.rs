@@ -52,6 +52,12 @@ pub struct ServeArgs {
     /// drawings) needs more for its calibration session, e.g. 0.01 (docs/calibration.md).
     #[arg(long, default_value_t = 1e-3, value_name = "M")]
     max_length_residual: f64,
+    /// Where the body rests when the session begins, X,Y,PHI (m, m, rad): until a pose is
+    /// measured or estimated, the hold carries the body's weight there (and a robot that
+    /// sends lengths has its first estimate started from it). Default: the trajectory's
+    /// start, where `plant` places the body.
+    #[arg(long, value_name = "X,Y,PHI", allow_hyphen_values = true)]
+    start_pose: Option<String>,
 }
 
 /// Who sets the period.
@@ -76,7 +82,9 @@ impl Reference for Desired {
 /// ran its cycles and ended running, 2 it ran its cycles but ended holding or degraded
 /// (summary.json says why), 3 the robot went silent (watchdog, in any state), 4 the robot
 /// ended the session early, 5 a fault ended it (clock, link, approach), 6 the session log
-/// could not be written (control held and ended), 130 interrupted (Ctrl-C or `stop`).
+/// could not be written (control held and ended), 7 the robot sent cable lengths that no
+/// pose explained within the residual limit for longer than the watchdog (before the
+/// first pose: the session never left Ready), 130 interrupted (Ctrl-C or `stop`).
 /// Every ending after the robot answered goes through the hold ramp and END.
 pub fn serve(args: ServeArgs) -> Result<i32> {
     let (scenario, cycles) = load(&args.scenario, args.cycles)?;
@@ -94,6 +102,14 @@ pub fn serve(args: ServeArgs) -> Result<i32> {
             args.max_length_residual
         );
     }
+    let start_pose = args
+        .start_pose
+        .as_deref()
+        .map(|text| {
+            crate::commands::parse_triple(text, "--start-pose")
+                .map(|[x, y, phi]| cdpr_core::math::Pose::new(x, y, phi))
+        })
+        .transpose()?;
     // a user's folder or file, or a bad key, is refused before anything is done
     crate::output::check_target(&args.out)?;
     let framing = crate::commands::key::framing(
@@ -121,7 +137,7 @@ pub fn serve(args: ServeArgs) -> Result<i32> {
     };
     let resolved = Resolved::load(&scenario, weights)?;
     let n = resolved.robot.cables.len();
-    let (code, summary) = with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(resolved.robot.build::<N>()?).map(|robot| serve_n::<N>(&resolved, &robot, cycles, &args, robot_addr, framing)))??;
+    let (code, summary) = with_cables!(n, N => Ok::<_, cdpr_sim::SimError>(resolved.robot.build::<N>()?).map(|robot| serve_n::<N>(&resolved, &robot, cycles, &args, robot_addr, framing, start_pose)))??;
     if let Some((id, mut store, prepared)) = patient {
         let recording = crate::commands::patients::Recording {
             patient: id,
@@ -212,6 +228,7 @@ pub(super) fn serve_n<const N: usize>(
     args: &ServeArgs,
     robot_addr: SocketAddr,
     framing: cdpr_io::protocol::auth::Framing,
+    start_pose: Option<cdpr_core::math::Pose>,
 ) -> Result<(i32, cdpr_sim::run::RunSummary)> {
     let scenario = &resolved.scenario;
     let w0 = resolved.initial_weights.clone();
@@ -229,6 +246,7 @@ pub(super) fn serve_n<const N: usize>(
         },
     );
     config.stop_hold_time = scenario.supervisor.hold_ramp_time;
+    config.start_pose = Some(start_pose.unwrap_or(trajectory.sample(0.0).pose));
     // everything that can be refused is checked before the robot is contacted: the view's
     // port, the output folder, the socket
     let live = match args.view {
@@ -406,6 +424,10 @@ pub(super) fn serve_n<const N: usize>(
         Ending::Watchdog => (3, "the robot went silent: watchdog"),
         Ending::RobotEnded => (4, "the robot ended the session early"),
         Ending::Fault(_) => (5, "a fault ended the session after the hold"),
+        Ending::EstimationFailed => (
+            7,
+            "no pose explained the robot's cable lengths: held and ended",
+        ),
         Ending::Interrupted => (130, "interrupted after a hold"),
     };
     let reason = outcome
@@ -425,6 +447,9 @@ pub(super) fn serve_n<const N: usize>(
         outcome.timing.late_by_echo,
         args.out.display()
     ));
+    for line in period_accounts(&outcome, args.max_length_residual) {
+        eprintln!("serve: {line}");
+    }
     published?;
     let run = metrics.run_summary(scenario, &outcome, cycles_done);
     Ok((code, run))
@@ -439,4 +464,48 @@ pub(super) fn print_cycle(console: &mut Console, c: &CycleMetrics) {
         c.effort_integral,
         c.final_w_hat_norm
     ));
+}
+
+/// The periods that ran without a pose, one sentence for each cause: the robot's
+/// measurement never came (missing), datagrams refused (malformed, unauthenticated, another
+/// cable count), lengths that no pose explained (unestimated, with the residual and the
+/// way on).
+pub(super) fn period_accounts<const N: usize>(o: &Outcome<N>, limit: f64) -> Vec<String> {
+    let mut lines = Vec::new();
+    let l = &o.link;
+    if l.missing > 0 {
+        lines.push(format!(
+            "{} periods ran without a measurement: none arrived in time (missing)",
+            l.missing
+        ));
+    }
+    let refused = l.malformed + l.unauthenticated + l.wrong_cables;
+    if refused > 0 {
+        lines.push(format!(
+            "{refused} datagrams from the robot were refused: {} malformed, {} unauthenticated, {} of another cable count",
+            l.malformed, l.unauthenticated, l.wrong_cables
+        ));
+    }
+    let e = &o.estimation;
+    if e.unestimated > 0 {
+        let why = match e.last_error {
+            Some(cdpr_core::estimate::EstimateError::Inconsistent { residual, limit }) => format!(
+                "the drawn geometry leaves an RMS length residual of {:.2} mm against the limit of {:.2} mm",
+                residual * 1e3,
+                limit * 1e3
+            ),
+            Some(other) => other.to_string(),
+            None => format!("limit {:.2} mm", limit * 1e3),
+        };
+        let first = if e.estimated == 0 {
+            "no pose was ever estimated, so the law never started; "
+        } else {
+            ""
+        };
+        lines.push(format!(
+            "{} measurements had cable lengths that no pose explained (unestimated): {why}; {first}calibrate the robot (docs/calibration.md) and serve with the calibrated robot file, or, for a calibration session only, raise --max-length-residual (e.g. 0.01)",
+            e.unestimated
+        ));
+    }
+    lines
 }
