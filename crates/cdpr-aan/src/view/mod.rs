@@ -569,6 +569,7 @@ mod tests {
                 twist: Some(zero),
                 measured_tensions: None,
                 lengths: None,
+                pose_measured: Some(true),
             },
             desired: DesiredTopic {
                 t,

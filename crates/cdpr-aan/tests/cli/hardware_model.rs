@@ -296,4 +296,167 @@ fn serve_calibration_against_a_true_robot_then_calibrate() {
     let report = calibration_json(&lengths_only);
     assert_recovered(&report);
     assert_eq!(report["warnings"], serde_json::json!([]), "{report:#}");
+    // serve's own session.mcap (its lengths and load cells; this robot sends no pose)
+    // gives what the plant's recording of the same session gives (issue 32: calibrate
+    // could read only sensors.csv, which a lab's own robot side never writes)
+    let from_mcap = dir.join("from-session");
+    let o = cdpr(&[
+        "calibrate",
+        dir.join("session").to_str().unwrap(),
+        "--start-pose",
+        "-0.05,0.55,0",
+        "--out",
+        from_mcap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mcap_report = calibration_json(&from_mcap);
+    assert_recovered(&mcap_report);
+    for e in report["estimates"].as_array().unwrap() {
+        let name = e["name"].as_str().unwrap();
+        let (a, b) = (
+            e["estimate"].as_f64().unwrap(),
+            estimate(&mcap_report, name),
+        );
+        let tolerance = if name == "mass" { 1e-3 * a.abs() } else { 2e-5 };
+        assert!(
+            (a - b).abs() <= tolerance,
+            "{name}: {a} from sensors.csv, {b} from session.mcap"
+        );
+    }
+    // the held-out periods are reported, and the estimated poses were not taken for a
+    // pose sensor's
+    let v = &mcap_report["validation"];
+    assert!(v["held_out_samples"].as_u64().unwrap() >= 3000, "{v}");
+    assert!(
+        v["held_out_length_rms_after_m"].as_f64().unwrap() < 1e-4,
+        "{v}"
+    );
+    assert!(v["held_out_pose_rms_after_m"].is_null(), "{v}");
+}
+
+/// The robot's attachment points on the body 3 to 3.6 mm off their drawings, which the
+/// calibrator takes as drawn: with a pose sensor it left anchors 1.6 to 4.8 mm off, from
+/// the lengths alone 5.4 to 12.5 mm off with a length residual of 0.002 mm, and said
+/// "Every parameter is observable" both times. Now both calibrations call it a structural
+/// misfit: with the pose sensor the residual follows the motion, from the lengths the
+/// held-out poses come out worse than the drawings put them.
+#[test]
+fn calibration_of_a_robot_whose_attachments_are_off_warns_of_a_misfit() {
+    let dir = scratch("calibrate-misfit");
+    let built = AS_BUILT
+        .replacen(
+            "attachment = [0.12, 0.15]",
+            "attachment = [0.123, 0.148]",
+            1,
+        )
+        .replacen(
+            "attachment = [-0.12, 0.15]",
+            "attachment = [-0.118, 0.153]",
+            1,
+        )
+        .replacen(
+            "attachment = [0.12, -0.12]",
+            "attachment = [0.117, -0.122]",
+            1,
+        )
+        .replacen(
+            "attachment = [-0.12, -0.12]",
+            "attachment = [-0.122, -0.117]",
+            1,
+        );
+    std::fs::write(dir.join("built.toml"), built).unwrap();
+    let o = cdpr(&["scenario", "show", "calibration"]);
+    let mut text = String::from_utf8(o.stdout).unwrap();
+    text = text.replacen(
+        "[sensors]\n",
+        "[sensors]\nlength_offset = [0.0, 0.005, 0.0, 0.0]\nencoder_resolution = 1e-5\n",
+        1,
+    );
+    text.push_str("\n[faults]\ntrue_robot = \"built.toml\"\nnoise_position = 2e-4\n");
+    let scenario = dir.join("cal.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let run = dir.join("run");
+    let o = cdpr(&[
+        "simulate",
+        scenario.to_str().unwrap(),
+        "--summary-only",
+        "--out",
+        run.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for (extra, name) in [(None, "with-pose"), (Some("-0.05,0.55,0"), "lengths")] {
+        let out = dir.join(name);
+        let mut args = vec![
+            "calibrate",
+            run.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if let Some(q) = extra {
+            args.extend(["--start-pose", q]);
+        }
+        let o = cdpr(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            stdout.contains("warning: structural misfit"),
+            "{name}: {stdout}"
+        );
+        assert!(stdout.contains("held out ("), "{name}: {stdout}");
+        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(
+            !report.contains("observable from this excitation.\n"),
+            "{report}"
+        );
+        assert!(report.contains("structural misfit"), "{report}");
+    }
+}
+
+/// A recording with a length no robot has (1e300 m), a negative tension or a pose sensor
+/// 1 km away is refused with the period and the column, before any file is written (a
+/// length of 1e300 m gave infinite residuals).
+#[test]
+fn calibrate_refuses_values_outside_physical_bounds() {
+    let dir = scratch("calibrate-bounds");
+    let drawn = dir.join("drawn.toml");
+    std::fs::write(&drawn, cdpr(&["robot"]).stdout).unwrap();
+    let header = "t,x,y,phi,vx,vy,omega,l1,l2,l3,l4,tau1,tau2,tau3,tau4\n";
+    let good = "0.23,0.37,0.31,0,0,0,1.5,1.3,1.4,0.8,20,20,20,20";
+    for (row, culprit) in [
+        (
+            "0.23,0.37,0.31,0,0,0,1.5,1.3,1e300,0.8,20,20,20,20",
+            "l3 = 1e300",
+        ),
+        (
+            "0.23,0.37,0.31,0,0,0,1.5,1.3,1.4,0.8,20,-3,20,20",
+            "tau2 = -3e0",
+        ),
+        (
+            "1000,0.37,0.31,0,0,0,1.5,1.3,1.4,0.8,20,20,20,20",
+            "x = 1e3",
+        ),
+    ] {
+        let mut text = String::from(header);
+        for k in 0..300 {
+            let r = if k == 150 { row } else { good };
+            text.push_str(&format!("{},{r}\n", k as f64 * 1e-3));
+        }
+        let csv = dir.join("sensors.csv");
+        std::fs::write(&csv, text).unwrap();
+        let out = dir.join("out");
+        let o = cdpr(&[
+            "calibrate",
+            csv.to_str().unwrap(),
+            "--robot",
+            drawn.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains("period 151"), "{stderr}");
+        assert!(stderr.contains(culprit), "{culprit}: {stderr}");
+        assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+        assert!(!out.exists());
+    }
 }

@@ -335,6 +335,11 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
                 ClockMode::Robot => robot_valid,
                 ClockMode::Own => self.watch.to_pc_time(robot_valid, arrival),
             };
+            // the encoders' lengths are kept whenever the robot sends them (a calibration
+            // reads them beside the pose sensor's pose)
+            if p.flags & FLAG_LENGTHS != 0 {
+                lengths = Some(take(&p.lengths));
+            }
             if p.flags & FLAG_POSE != 0 {
                 measurement = Some(TimedMeasurement::new(
                     Measurement {
@@ -343,9 +348,7 @@ impl<const N: usize, L: RobotLink, C: Clock> Runtime<N, L, C> {
                     },
                     valid_at,
                 ));
-            } else if p.flags & FLAG_LENGTHS != 0 {
-                let measured = take(&p.lengths);
-                lengths = Some(measured);
+            } else if let Some(measured) = lengths {
                 if let Sensing::Lengths(estimator) = &mut self.sensing {
                     match estimator.estimate(&measured, &take(&p.length_rates), dt) {
                         Ok(m) => {

@@ -36,6 +36,12 @@ pub struct MeasurementTopic {
     #[serde(default, deserialize_with = "float_vec_or_none")]
     #[schemars(with = "Option<Vec<Option<f64>>>", length(min = 4, max = 8))]
     pub lengths: Option<Vec<f64>>,
+    /// Whether `pose` and `twist` came from the robot's pose sensor (`true`), or were
+    /// estimated from its cable lengths (`false`); null when no pose came. A calibration
+    /// reads only a sensor's pose as a pose (an estimate is the drawings' own). Not in logs
+    /// written before 2026-12-22, which read it as null ([`OPTIONAL_FIELDS`]).
+    #[serde(default)]
+    pub pose_measured: Option<bool>,
 }
 
 /// `/desired`: the reference of the period.
@@ -185,7 +191,7 @@ pub fn topic_schema(topic: &str) -> Option<serde_json::Value> {
 }
 
 /// Fields a message may lack: `lengths`, which logs written before 2026-12-16 do not have.
-pub const OPTIONAL_FIELDS: [&str; 1] = ["lengths"];
+pub const OPTIONAL_FIELDS: [&str; 2] = ["lengths", "pose_measured"];
 
 impl SessionPeriod {
     /// The messages of one period record.
@@ -200,6 +206,9 @@ impl SessionPeriod {
                 twist: r.measurement.map(|m| v3(&m.velocity)),
                 measured_tensions: r.measured_tensions.map(|m| m.as_slice().to_vec()),
                 lengths: r.lengths.map(|l| l.as_slice().to_vec()),
+                pose_measured: r
+                    .measurement
+                    .map(|_| r.robot_flags & crate::protocol::FLAG_POSE != 0),
             },
             desired: DesiredTopic {
                 t,

@@ -20,6 +20,9 @@
 //! excitation does not make it observable.
 
 use crate::SimError;
+use crate::calibration_checks::{
+    Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
+};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::run::{Resolved, build};
@@ -225,7 +228,12 @@ pub struct CalibrationReport {
     pub impulse_rms_after_ns: Real,
     /// Why the solver stopped.
     pub solver: String,
-    /// Parameters the excitation does not make observable, and other doubts.
+    /// The periods held out of the fit and what the residuals say
+    /// ([`crate::calibration_checks`]).
+    #[serde(default)]
+    pub validation: Validation,
+    /// Parameters the excitation does not make observable, structural misfits, and other
+    /// doubts.
     pub warnings: Vec<String>,
 }
 
@@ -313,7 +321,11 @@ pub fn calibrate(
             s.lengths.len()
         )));
     }
-    let posed: Vec<&SensorSample> = samples.iter().filter(|s| s.pose.is_some()).collect();
+    check_samples(samples, n)?;
+    // every fifth second is held out of the fit, to check it on what it did not see
+    let all_posed: Vec<&SensorSample> = samples.iter().filter(|s| s.pose.is_some()).collect();
+    let (held, posed): (Vec<&SensorSample>, Vec<&SensorSample>) =
+        all_posed.iter().partition(|s| held_out(s.t));
     if posed.len() < 10 * n {
         return Err(bad(format!(
             "the session has {} periods with a pose; calibration needs a pose sensor during the session and at least {} periods, or the lengths alone with a known start pose (calibrate --start-pose)",
@@ -372,6 +384,17 @@ pub fn calibrate(
             .as_ref()
             .map_or(Real::INFINITY, |c| (c[(k, k)].max(0.0) * s2).sqrt())
     };
+    // the held-out periods: their length residuals, and the pose the geometry estimates
+    // from their lengths against the pose sensor's, drawn and calibrated
+    let validation = Validation {
+        held_out_samples: held.len(),
+        held_out_length_rms_before_m: held_out_rms(&held, drawn, &start),
+        held_out_length_rms_after_m: held_out_rms(&held, drawn, &fitted),
+        held_out_pose_rms_before_m: held_out_pose_rms(&held, drawn, &start),
+        held_out_pose_rms_after_m: held_out_pose_rms(&held, drawn, &fitted),
+        residual_autocorrelation: residual_autocorrelation(residuals.as_slice(), n),
+    };
+    warnings.extend(misfit_warnings(&validation, after));
     let geometry = Fitted {
         params: fitted,
         standard_errors: (0..3 * n).map(se).collect(),
@@ -379,6 +402,7 @@ pub fn calibrate(
         length_rms_before_m: before,
         length_rms_after_m: after,
         solver: format!("{:?}", report.termination),
+        validation,
         warnings,
     };
     assemble(drawn, geometry, samples, samples)
@@ -392,7 +416,49 @@ pub(crate) struct Fitted {
     pub(crate) length_rms_before_m: Real,
     pub(crate) length_rms_after_m: Real,
     pub(crate) solver: String,
+    pub(crate) validation: Validation,
     pub(crate) warnings: Vec<String>,
+}
+
+/// The geometry `params` (per cable `[A_x, A_y, o]`, the attachments as drawn) as the
+/// forward-kinematics geometry of [`crate::self_calibration`].
+fn attachments(drawn: &RobotFile) -> Vec<Vector2> {
+    drawn.cables.iter().map(|c| c.attachment).collect()
+}
+
+/// RMS length residual of `samples` (with poses) under the geometry `params`.
+fn held_out_rms(samples: &[&SensorSample], drawn: &RobotFile, params: &DVector<Real>) -> Real {
+    let b = attachments(drawn);
+    let g = crate::self_calibration::Geometry::new(params.as_slice(), &b);
+    let r: Vec<Real> = samples
+        .iter()
+        .filter_map(|s| s.pose.map(|(q, _)| (q, s)))
+        .flat_map(|(q, s)| {
+            let g = &g;
+            s.lengths
+                .iter()
+                .enumerate()
+                .map(move |(i, &l)| g.residual_at(i, &q, l))
+        })
+        .collect();
+    rms(&DVector::from_vec(r))
+}
+
+/// RMS distance (m) between the pose the geometry `params` estimates from the lengths of
+/// `samples` (started at the sensor's pose) and the sensor's pose; `None` without samples.
+fn held_out_pose_rms(
+    samples: &[&SensorSample],
+    drawn: &RobotFile,
+    params: &DVector<Real>,
+) -> Option<Real> {
+    let b = attachments(drawn);
+    let g = crate::self_calibration::Geometry::new(params.as_slice(), &b);
+    let d: Vec<Real> = samples
+        .iter()
+        .filter_map(|s| s.pose.map(|(q, _)| (q, s)))
+        .map(|(q, s)| (g.pose(&s.lengths, q) - q).xy().norm())
+        .collect();
+    (!d.is_empty()).then(|| rms(&DVector::from_vec(d)))
 }
 
 /// The calibrated robot and the report from a geometry fit, the mass estimated from
@@ -412,6 +478,7 @@ pub(crate) fn assemble(
         length_rms_before_m: before,
         length_rms_after_m: after,
         solver,
+        validation,
         mut warnings,
     } = geometry;
     let se = |k: usize| standard_errors[k];
@@ -486,6 +553,7 @@ pub(crate) fn assemble(
             impulse_rms_before_ns: mass.rms_before,
             impulse_rms_after_ns: mass.rms_after,
             solver,
+            validation,
             warnings,
         },
     ))

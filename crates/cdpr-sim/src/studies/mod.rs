@@ -4,11 +4,13 @@
 //! - [`sweep`]: parameter grids; [`workspace`]: maps of the workspace;
 //! - [`robustness`]: the fault catalogue and Monte Carlo trials;
 //! - [`benchmark`]: the assistance laws side by side; [`calibration`]: a robot from a session
-//!   (with a pose sensor), [`self_calibration`]: from the encoders alone and one known pose.
+//!   (with a pose sensor), [`self_calibration`]: from the encoders alone and one known pose,
+//!   [`calibration_checks`]: bounds, held-out periods and misfit.
 
 pub mod batch;
 pub mod benchmark;
 pub mod calibration;
+pub mod calibration_checks;
 pub mod paper;
 pub mod robustness;
 pub mod self_calibration;

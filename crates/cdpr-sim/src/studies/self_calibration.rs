@@ -19,6 +19,9 @@
 
 use crate::SimError;
 use crate::calibration::{CalibrationReport, Fitted, SensorSample, assemble};
+use crate::calibration_checks::{
+    Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
+};
 use crate::robot_file::RobotFile;
 use cdpr_core::math::{Pose, Real, Twist, Vector2, rotation};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
@@ -40,12 +43,25 @@ const FK_ITERATIONS: usize = 30;
 const FK_STEP_TOLERANCE: Real = 1e-10;
 
 /// The geometry as `[A_x, A_y, o]` per cable, and the attachments on the body.
-struct Geometry<'a> {
+pub(crate) struct Geometry<'a> {
     params: &'a [Real],
     attachments: &'a [Vector2],
 }
 
-impl Geometry<'_> {
+impl<'a> Geometry<'a> {
+    /// The geometry of `params` (`[A_x, A_y, o]` per cable) with these attachments.
+    pub(crate) fn new(params: &'a [Real], attachments: &'a [Vector2]) -> Self {
+        Self {
+            params,
+            attachments,
+        }
+    }
+
+    /// The residual of cable `i` at pose `q` for length `l` (m).
+    pub(crate) fn residual_at(&self, i: usize, q: &Pose, l: Real) -> Real {
+        self.residual(i, q, l).0
+    }
+
     /// The residual of cable `i` at pose `q` for length `l`, and its gradient in
     /// (A_x, A_y, o) and in (x, y, phi).
     fn residual(&self, i: usize, q: &Pose, l: Real) -> (Real, [Real; 3], [Real; 3]) {
@@ -65,7 +81,7 @@ impl Geometry<'_> {
     }
 
     /// The pose that explains `lengths` best, by Gauss-Newton from `guess`.
-    fn pose(&self, lengths: &[Real], guess: Pose) -> Pose {
+    pub(crate) fn pose(&self, lengths: &[Real], guess: Pose) -> Pose {
         let mut q = guess;
         for _ in 0..FK_ITERATIONS {
             let mut jtj = Matrix3::zeros();
@@ -99,6 +115,8 @@ struct Projected {
     attachments: Vec<Vector2>,
     cables: usize,
     params: DVector<Real>,
+    /// The geometry as drawn (`[A_x, A_y, 0]` per cable).
+    drawn: Vec<Real>,
     poses: Vec<Pose>,
 }
 
@@ -215,21 +233,31 @@ pub fn calibrate_from_lengths(
             s.t
         )));
     }
+    check_samples(samples, n)?;
     let attachments: Vec<Vector2> = drawn.cables.iter().map(|c| c.attachment).collect();
     let drawn_params: Vec<Real> = drawn
         .cables
         .iter()
         .flat_map(|c| [c.anchor.x, c.anchor.y, 0.0])
         .collect();
-    let stride = samples.len().div_ceil(LENGTHS_ONLY_FIT_SAMPLES).max(1);
-    let used: Vec<&SensorSample> = samples.iter().step_by(stride).collect();
+    // every fifth second is held out of the fit (the first period, whose pose is known,
+    // always takes part)
+    let fit: Vec<&SensorSample> = samples
+        .iter()
+        .enumerate()
+        .filter(|(k, s)| *k == 0 || !held_out(s.t))
+        .map(|(_, s)| s)
+        .collect();
+    let stride = fit.len().div_ceil(LENGTHS_ONLY_FIT_SAMPLES).max(1);
+    let used: Vec<&SensorSample> = fit.iter().step_by(stride).copied().collect();
     // the poses to start from: the drawn robot's forward kinematics, period by period
     let mut problem = Projected {
         lengths: used.iter().map(|s| s.lengths.clone()).collect(),
         known: start,
         attachments: attachments.clone(),
         cables: n,
-        params: DVector::from_vec(drawn_params),
+        params: DVector::from_vec(drawn_params.clone()),
+        drawn: drawn_params,
         poses: vec![start; used.len()],
     };
     let mut guess = start;
@@ -275,12 +303,49 @@ pub fn calibrate_from_lengths(
         params: fitted.as_slice(),
         attachments: &attachments,
     };
-    let mut poses = Vec::with_capacity(samples.len());
-    let mut guess = start;
-    for s in samples {
-        guess = calibrated.pose(&s.lengths, guess);
-        poses.push(guess);
-    }
+    let chain = |g: &Geometry<'_>| {
+        let mut poses = Vec::with_capacity(samples.len());
+        let mut guess = start;
+        for s in samples {
+            guess = g.pose(&s.lengths, guess);
+            poses.push(guess);
+        }
+        poses
+    };
+    let poses = chain(&calibrated);
+    // the held-out periods: the length residual at the pose each geometry estimates, and
+    // that pose against a pose sensor's where the recording has one (ignored by the fit)
+    let drawn_geometry = Geometry {
+        params: problem.drawn.as_slice(),
+        attachments: &attachments,
+    };
+    let drawn_poses = chain(&drawn_geometry);
+    let held: Vec<usize> = (1..samples.len())
+        .filter(|&k| held_out(samples[k].t))
+        .collect();
+    let length_rms = |g: &Geometry<'_>, poses: &[Pose]| {
+        let r: Vec<Real> = held
+            .iter()
+            .flat_map(|&k| (0..n).map(move |i| g.residual_at(i, &poses[k], samples[k].lengths[i])))
+            .collect();
+        rms(&DVector::from_vec(r))
+    };
+    let pose_rms = |poses: &[Pose]| {
+        let d: Vec<Real> = held
+            .iter()
+            .filter_map(|&k| samples[k].pose.map(|(q, _)| (poses[k] - q).xy().norm()))
+            .collect();
+        (!d.is_empty()).then(|| rms(&DVector::from_vec(d)))
+    };
+    let validation = Validation {
+        held_out_samples: held.len(),
+        held_out_length_rms_before_m: length_rms(&drawn_geometry, &drawn_poses),
+        held_out_length_rms_after_m: length_rms(&calibrated, &poses),
+        held_out_pose_rms_before_m: pose_rms(&drawn_poses),
+        held_out_pose_rms_after_m: pose_rms(&poses),
+        residual_autocorrelation: residual_autocorrelation(residuals.as_slice(), n),
+    };
+    warnings.extend(misfit_warnings(&validation, after));
     let posed: Vec<SensorSample> = samples
         .iter()
         .enumerate()
@@ -310,6 +375,7 @@ pub fn calibrate_from_lengths(
             length_rms_before_m: before,
             length_rms_after_m: after,
             solver: format!("{:?}", report.termination),
+            validation,
             warnings,
         },
         samples,
