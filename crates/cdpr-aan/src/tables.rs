@@ -4,6 +4,17 @@
 use cdpr_sim::sweep::{ParamRange, SweepPoint};
 use std::fmt::Write;
 
+/// `v` rounded to 4 significant digits, in its short form (`176.6`, `0.01708`, `1e-300`):
+/// how the terminal's tables and the report print a measured number.
+pub(crate) fn sig4(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return cdpr_core::math::Short(v).to_string();
+    }
+    let scale = 10f64.powi((3 - v.abs().log10().floor() as i32).clamp(-300, 300));
+    let r = (v * scale).round() / scale;
+    cdpr_core::math::Short(if r.is_finite() { r } else { v }).to_string()
+}
+
 /// The metrics a sweep reports, with units: (column, label, getter).
 pub(crate) type MetricColumn = (
     &'static str,

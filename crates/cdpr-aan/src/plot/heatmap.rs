@@ -216,6 +216,10 @@ pub struct GridChart {
     pub value_label: String,
     /// The cell to outline, `(column, row)`.
     pub marked: Option<(usize, usize)>,
+    /// Cells (as `values`) that break a constraint: greyed, their value kept. Empty: none.
+    pub greyed: Vec<bool>,
+    /// What the grey cells mean, written under the chart (with `greyed`).
+    pub legend: Option<String>,
 }
 
 impl Figure for GridChart {
@@ -240,7 +244,25 @@ impl Figure for GridChart {
         let lo = finite.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = finite.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let span = if hi > lo { hi - lo } else { 1.0 };
-        let (main, bar) = root.split_horizontally(760);
+        let (chart_area, foot) = match &self.legend {
+            Some(_) => root.split_vertically(650),
+            None => root.split_vertically(680),
+        };
+        if let Some(text) = &self.legend {
+            // a grey swatch and what it means
+            foot.draw(&Rectangle::new(
+                [(20, 8), (40, 24)],
+                RGBColor(215, 215, 215).filled(),
+            ))
+            .map_err(err)?;
+            foot.draw(&Text::new(
+                text.clone(),
+                (48, 9),
+                ("sans-serif", fitting_font(text, 820, 15)),
+            ))
+            .map_err(err)?;
+        }
+        let (main, bar) = chart_area.split_horizontally(760);
         let short = |v: f64| cdpr_core::math::Short(v).to_string();
         let (xs, ys) = (&self.x.1, &self.y.1);
         // a tick at a cell's centre shows its parameter value
@@ -278,18 +300,27 @@ impl Figure for GridChart {
         for (k, v) in self.values.iter().enumerate() {
             let (i, j) = ((k % nx) as f64, (k / nx) as f64);
             let cell = [(i - 0.5, j - 0.5), (i + 0.5, j + 0.5)];
+            let grey = self.greyed.get(k).copied().unwrap_or(false);
             match v {
                 Some(v) if v.is_finite() => {
+                    let fill = if grey {
+                        RGBColor(215, 215, 215)
+                    } else {
+                        colormap((v - lo) / span)
+                    };
                     chart
-                        .draw_series(std::iter::once(Rectangle::new(
-                            cell,
-                            colormap((v - lo) / span).filled(),
-                        )))
+                        .draw_series(std::iter::once(Rectangle::new(cell, fill.filled())))
                         .map_err(err)?;
-                    let text_colour = if (v - lo) / span > 0.6 { BLACK } else { WHITE };
+                    let text_colour = if grey {
+                        RGBColor(90, 90, 90)
+                    } else if (v - lo) / span > 0.6 {
+                        BLACK
+                    } else {
+                        WHITE
+                    };
                     chart
                         .draw_series(std::iter::once(Text::new(
-                            short(*v),
+                            crate::tables::sig4(*v),
                             (i - 0.3, j + 0.05),
                             ("sans-serif", 13).into_font().color(&text_colour),
                         )))

@@ -132,11 +132,11 @@ impl SupervisorSummary {
         let (t, reason) = (self.tripped_at_s?, self.reason?);
         let drift = self.drift_after_trip_m.unwrap_or(Real::INFINITY);
         let body = if drift <= MAX_DRIFT_AFTER_TRIP_M {
-            format!("the body stayed within {} m", cdpr_core::math::Short(drift))
+            format!("the body stayed within {} m", four_digits(drift))
         } else {
             format!(
                 "the body moved {} m after the trip: not held",
-                cdpr_core::math::Short(drift)
+                four_digits(drift)
             )
         };
         Some(format!(
@@ -144,6 +144,16 @@ impl SupervisorSummary {
             self.state_name()
         ))
     }
+}
+
+/// `v` rounded to 4 significant digits, in its short form (`0.01708`, not `0.0170807`).
+fn four_digits(v: Real) -> cdpr_core::math::Short {
+    if v == 0.0 || !v.is_finite() {
+        return cdpr_core::math::Short(v);
+    }
+    let scale = 10f64.powi(3 - v.abs().log10().floor() as i32);
+    let r = (v * scale).round() / scale;
+    cdpr_core::math::Short(if r.is_finite() { r } else { v })
 }
 
 /// `Option<SupervisorState>` in files: the state's name, or `"disabled"`. Use with

@@ -134,9 +134,14 @@ impl ParamRange {
             let r = (v * scale).round() / scale;
             if r.is_finite() { r } else { v }
         };
+        // the ends exactly as given (a log range's exp(ln(stop)) need not be stop)
+        let last = self.count - 1;
         (0..self.count)
             .map(|i| {
-                let f = i as f64 / (self.count - 1) as f64;
+                if i == 0 || i == last {
+                    return if i == 0 { self.start } else { self.stop };
+                }
+                let f = i as f64 / last as f64;
                 if self.log {
                     (self.start.ln() + (self.stop.ln() - self.start.ln()) * f).exp()
                 } else {

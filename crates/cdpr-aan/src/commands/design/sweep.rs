@@ -130,7 +130,13 @@ pub fn sweep(args: SweepArgs) -> Result<()> {
     )?;
     let best = objective.as_ref().map(|o| o.choose(&points));
     if params.len() == 2 {
-        grid_charts(&out, &params, &points, best.as_ref().and_then(|b| b.index))?;
+        grid_charts(
+            &out,
+            &params,
+            &points,
+            best.as_ref().and_then(|b| b.index),
+            objective.as_ref(),
+        )?;
     }
     if let (Some(o), Some(b)) = (&objective, &best) {
         write_atomic(
@@ -233,16 +239,22 @@ pub(super) fn sweep_table(points: &[SweepPoint], metric_name: &str) -> String {
         .collect();
     ranked.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut s = String::new();
+    // the ranked metric is a column of its own unless it is one of the three always shown
+    let extra = (!TABLE_METRICS.contains(&metric_name)).then_some(metric_name);
+    let width = extra.map_or(0, |m| m.len().max(13));
     let row = |s: &mut String, what: &str, p: &SweepPoint| {
         let m = p.result.as_ref().ok();
         let num = |f: fn(&cdpr_sim::metrics::CycleMetrics) -> f64| {
-            m.map_or("-".to_string(), |m| {
-                cdpr_core::math::Short(f(m)).to_string()
-            })
+            m.map_or("-".to_string(), |m| crate::tables::sig4(f(m)))
         };
+        let ranked = extra.map_or(String::new(), |name| {
+            let v = m.and_then(|m| metric(m, name));
+            let v = v.map_or("-".to_string(), crate::tables::sig4);
+            format!(" {v:>width$}")
+        });
         let _ = writeln!(
             s,
-            "{what:<16} {:<4} {:>13} {:>13} {:>13}  {}",
+            "{what:<16} {:<4}{ranked} {:>13} {:>13} {:>13}  {}",
             p.law.name(),
             num(|m| m.rms_position_error_m),
             num(|m| m.effort_integral),
@@ -252,21 +264,26 @@ pub(super) fn sweep_table(points: &[SweepPoint], metric_name: &str) -> String {
     };
     let _ = writeln!(
         s,
-        "{:<16} {:<4} {:>13} {:>13} {:>13}  point",
-        "", "law", "RMS error m", "effort N s", "max tension N"
+        "{:<16} {:<4}{} {:>13} {:>13} {:>13}  point",
+        "",
+        "law",
+        extra.map_or(String::new(), |name| format!(" {name:>width$}")),
+        "RMS error m",
+        "effort N s",
+        "max tension N"
     );
+    // with a column of its own, the ranked metric is named there
+    let (least, most) = match extra {
+        Some(_) => ("smallest".to_string(), "largest".to_string()),
+        None => (
+            format!("smallest {}", short_metric(metric_name)),
+            format!("largest {}", short_metric(metric_name)),
+        ),
+    };
     if let (Some(first), Some(last)) = (ranked.first(), ranked.last()) {
-        row(
-            &mut s,
-            &format!("smallest {}", short_metric(metric_name)),
-            first.1,
-        );
+        row(&mut s, &least, first.1);
         if ranked.len() > 1 {
-            row(
-                &mut s,
-                &format!("largest {}", short_metric(metric_name)),
-                last.1,
-            );
+            row(&mut s, &most, last.1);
         }
     }
     let failed: Vec<&SweepPoint> = points.iter().filter(|p| p.result.is_err()).collect();
@@ -284,6 +301,9 @@ pub(super) fn sweep_table(points: &[SweepPoint], metric_name: &str) -> String {
     }
     s
 }
+
+/// The metrics every row of the terminal table shows (summary.json names).
+const TABLE_METRICS: [&str; 3] = ["rms_position_error_m", "effort_integral", "max_tension_n"];
 
 /// A metric's name short enough for the table's first column.
 pub(super) fn short_metric(name: &str) -> &str {
@@ -414,7 +434,11 @@ impl Objective {
             ),
             Some(k) => {
                 let p = &points[k];
-                let at: Vec<String> = p.values.iter().map(|(n, v)| format!("{n} = {v}")).collect();
+                let at: Vec<String> = p
+                    .values
+                    .iter()
+                    .map(|(n, v)| format!("{n} = {}", cdpr_core::math::Short(*v)))
+                    .collect();
                 let value = p
                     .result
                     .as_ref()
@@ -454,13 +478,16 @@ impl Objective {
     }
 }
 
-/// Heat maps of every metric over a 2-D sweep (one per law), the chosen point outlined.
+/// Heat maps of every metric over a 2-D sweep (one per law), the chosen point outlined and
+/// the points that break a `--subject-to` greyed, with a legend that says so.
 pub(super) fn grid_charts(
     out: &std::path::Path,
     params: &[ParamRange],
     points: &[SweepPoint],
     best: Option<usize>,
+    objective: Option<&Objective>,
 ) -> Result<()> {
+    let constrained = objective.filter(|o| !o.constraints.is_empty());
     let (xs, ys) = (params[0].values(), params[1].values());
     let mut laws: Vec<&str> = points.iter().map(|p| p.law.name()).collect();
     laws.dedup();
@@ -475,10 +502,15 @@ pub(super) fn grid_charts(
             .collect();
         for (col, label, get) in METRICS {
             let mut values = vec![None; xs.len() * ys.len()];
+            let mut greyed = vec![false; xs.len() * ys.len()];
             let mut marked = None;
             for (n, (k, p)) in of_law.iter().enumerate() {
                 let (i, j) = (n / ys.len(), n % ys.len());
                 values[j * xs.len() + i] = p.result.as_ref().ok().map(get);
+                greyed[j * xs.len() + i] = match (constrained, &p.result) {
+                    (Some(o), Ok(m)) => !o.meets(m),
+                    _ => false,
+                };
                 if best == Some(*k) {
                     marked = Some((i, j));
                 }
@@ -502,6 +534,15 @@ pub(super) fn grid_charts(
                 values,
                 value_label: label.to_string(),
                 marked,
+                legend: constrained.map(|o| {
+                    format!(
+                        "grey: breaks --subject-to {} ({} of {} points of this law)",
+                        o.constraint_text(),
+                        greyed.iter().filter(|g| **g).count(),
+                        of_law.len()
+                    )
+                }),
+                greyed,
             }
             .save(out, &format!("{col}{suffix}"))?;
         }

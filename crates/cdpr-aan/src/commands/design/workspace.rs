@@ -78,8 +78,14 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
             if !(a.is_finite() && b.is_finite() && b >= a) {
                 bail!("--phi-range `{r}` is invalid: expected finite A <= B (rad)");
             }
+            // the ends exactly as given: -0.7 + 0.9 * 8 / 8 is 0.19999999999999996, not 0.2
+            let last = args.phi_samples - 1;
             (0..args.phi_samples)
-                .map(|i| a + (b - a) * i as f64 / (args.phi_samples - 1) as f64)
+                .map(|i| match i {
+                    0 => a,
+                    i if i == last => b,
+                    i => a + (b - a) * i as f64 / last as f64,
+                })
                 .collect()
         }
         (None, Some(p)) if p.is_finite() => vec![p],
@@ -138,10 +144,15 @@ pub fn workspace(args: WorkspaceArgs) -> Result<()> {
         .collect();
     let frac = |v: &[f64]| v.iter().filter(|x| **x >= 1.0 - 1e-12).count() as f64 / v.len() as f64;
     let path_label = format!("shank CoM path, {gait}");
+    let short = |v: f64| cdpr_core::math::Short(v).to_string();
     let phi_text = if phis.len() == 1 {
-        format!("phi = {} rad", phis[0])
+        format!("phi = {} rad", short(phis[0]))
     } else {
-        format!("phi in [{}, {}] rad", phis[0], phis[phis.len() - 1])
+        format!(
+            "phi in [{}, {}] rad",
+            short(phis[0]),
+            short(phis[phis.len() - 1])
+        )
     };
     HeatMap {
         title: format!("Wrench-closure workspace, {phi_text}"),

@@ -1,0 +1,93 @@
+//! What a new lab meets in its first hour: a sweep's table shows the metric it minimised and
+//! its heat maps grey the points that break a constraint; seeds share their warnings and
+//! are summarised across; `scenario show` lists every key; grids keep their ends exactly;
+//! a study folder's page shows rounded numbers.
+
+use super::{cdpr, scratch};
+
+/// `sweep --minimize X` shows X in its table, and its heat maps grey the cells that break
+/// `--subject-to`, with a legend.
+#[test]
+fn sweep_shows_the_minimised_metric_and_greys_what_breaks_a_constraint() {
+    let dir = scratch("sweep-minimised");
+    let out = dir.join("sweep");
+    let o = cdpr(&[
+        "sweep",
+        "sim2",
+        "--param",
+        "subject.ability=0.2:1:2",
+        "--scale",
+        "controller.kp=0.5:2:2",
+        "--cycles",
+        "1",
+        "--minimize",
+        "nn_effort_integral",
+        "--subject-to",
+        "rms_position_error_m<=0.05",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let header = stdout.lines().next().unwrap();
+    assert!(header.contains("nn_effort_integral"), "{stdout}");
+    let smallest = stdout.lines().find(|l| l.starts_with("smallest")).unwrap();
+    // the ranked value is the row's first number
+    let csv = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let col = csv
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .position(|c| c == "nn_effort_integral")
+        .unwrap();
+    let least = csv
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').nth(col)?.parse::<f64>().ok())
+        .fold(f64::INFINITY, f64::min);
+    let shown: f64 = smallest.split_whitespace().nth(2).unwrap().parse().unwrap();
+    // to 4 significant digits
+    assert!(
+        (shown - least).abs() <= 5e-4 * least.abs(),
+        "{smallest} vs {least}"
+    );
+    assert!(stdout.contains("best point: "), "{stdout}");
+    let svg = std::fs::read_to_string(out.join("rms_position_error_m.svg")).unwrap();
+    assert!(
+        svg.contains("grey: breaks --subject-to rms_position_error_m &lt;= 0.05")
+            || svg.contains("grey: breaks --subject-to rms_position_error_m <= 0.05"),
+        "no legend"
+    );
+    assert!(
+        svg.contains("#D7D7D7") || svg.contains("#d7d7d7"),
+        "no grey cell"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--phi-range -0.7,0.2` samples 0.2 exactly, and its titles read 0.2.
+#[test]
+fn workspace_phi_range_includes_its_end_exactly() {
+    let dir = scratch("workspace-ends");
+    let out = dir.join("ws");
+    let o = cdpr(&[
+        "workspace",
+        "--phi-range",
+        "-0.7,0.2",
+        "--resolution",
+        "8",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("workspace.json")).unwrap())
+            .unwrap();
+    let phis = json["phis_rad"].as_array().unwrap();
+    assert_eq!(phis.first().unwrap().as_f64(), Some(-0.7));
+    assert_eq!(phis.last().unwrap().as_f64(), Some(0.2));
+    let svg = std::fs::read_to_string(out.join("closure.svg")).unwrap();
+    assert!(svg.contains("phi in [-0.7, 0.2] rad"), "title");
+    let _ = std::fs::remove_dir_all(&dir);
+}
