@@ -8,6 +8,7 @@ mod commands;
 mod figures;
 mod manifest;
 mod output;
+mod paper_rows;
 mod plot;
 mod record;
 mod report;

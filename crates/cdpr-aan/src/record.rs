@@ -124,6 +124,10 @@ pub struct Recorder {
     /// Per cycle, the time (s) with the position error inside the dead-zone tunnel
     /// ([`cdpr_sim::metrics::DEAD_ZONE_M`]): the session store's "time in the dead zone".
     pub dead_zone_s: Vec<f64>,
+    /// Largest `|W|_F` of any sample (of the W that made its f_hat) or cycle end.
+    pub max_w_norm: f64,
+    /// Largest `|tau0|` per axis of any sample (N, N, N m).
+    pub max_tau0: [f64; 3],
     dt: f64,
     run_stride: u64,
     cycle_stride: u64,
@@ -167,6 +171,8 @@ impl Recorder {
             first_cycle: Vec::new(),
             decimated: Vec::new(),
             dead_zone_s: Vec::new(),
+            max_w_norm: 0.0,
+            max_tau0: [0.0; 3],
             dt: 0.0,
             run_stride: 1,
             cycle_stride: 1,
@@ -256,6 +262,10 @@ impl Observer for Recorder {
         if (s.state.pose - s.desired.pose).xy().norm() <= cdpr_sim::metrics::DEAD_ZONE_M {
             self.dead_zone_s[cycle] += self.dt;
         }
+        self.max_w_norm = self.max_w_norm.max(s.control.weight_norm);
+        for (m, v) in self.max_tau0.iter_mut().zip(s.control.tau0.iter()) {
+            *m = m.max(v.abs());
+        }
         if s.cycle != self.current_cycle {
             if self.current_cycle == 1 {
                 self.first_cycle = self.last_cycle.clone();
@@ -297,5 +307,7 @@ impl Observer for Recorder {
         Ok(())
     }
 
-    fn cycle_done(&mut self, _m: &CycleMetrics) {}
+    fn cycle_done(&mut self, m: &CycleMetrics) {
+        self.max_w_norm = self.max_w_norm.max(m.final_w_hat_norm);
+    }
 }

@@ -1,6 +1,7 @@
 //! `report.md` of `reproduce`: each of the paper's claims beside the measured value and a
 //! plain verdict, the figures inline, and the table of reconstruction choices.
 
+use crate::paper_rows::RunPeaks;
 use crate::plot::Chart;
 use anyhow::Result;
 use cdpr_sim::paper::{self, Reproduction, Source};
@@ -122,7 +123,8 @@ fn relative(from: &Path, to: &Path) -> PathBuf {
 
 /// The report's links to docs pages (`](scenarios.md)`, written relative to docs/ in
 /// docs/choices.md) made to work from the report's folder `out`: relative to the source
-/// tree's docs/ when it is there, otherwise the link becomes plain text naming the page.
+/// tree's docs/ when it is there and `out` is inside that tree, otherwise the link becomes
+/// plain text naming the page.
 pub fn with_docs_links(report: &str, out: &Path) -> String {
     let out_abs = out
         .parent()
@@ -132,7 +134,12 @@ pub fn with_docs_links(report: &str, out: &Path) -> String {
             |p| std::fs::canonicalize(p).ok(),
         )
         .and_then(|p| out.file_name().map(|n| p.join(n)));
-    let docs = docs_dir().zip(out_abs).map(|(d, o)| relative(&o, &d));
+    // a link climbs no further than the repository the docs are in: from a folder outside
+    // it (`--out /tmp/x`) the page is named instead
+    let docs = docs_dir()
+        .zip(out_abs)
+        .filter(|(d, o)| d.parent().is_some_and(|root| o.starts_with(root)))
+        .map(|(d, o)| relative(&o, &d));
     let mut s = String::with_capacity(report.len());
     let mut rest = report;
     // `[text](page.md)`: a bare page name is a docs page
@@ -207,7 +214,7 @@ const CROSSING_RESOLUTION: usize = 100;
 
 /// The claims the paper makes in its text (Theorem 1, Remarks, Section 4) and the one the
 /// ability sweep adds, with what was measured here; the ones not measured say so.
-fn unstated_claims(r: &Reproduction, ability: &[SweepPoint]) -> String {
+fn unstated_claims(r: &Reproduction, ability: &[SweepPoint], peaks: &RunPeaks) -> String {
     let mut s = String::from(
         "\n## The paper's other claims, and what the ability sweep adds\n\n| claim | who claims it | measured here | verdict |\n|---|---|---|---|\n",
     );
@@ -343,6 +350,7 @@ fn unstated_claims(r: &Reproduction, ability: &[SweepPoint]) -> String {
         );
     }
     s.push_str(&remark_rows(r));
+    s.push_str(&crate::paper_rows::rows(r, peaks));
     s
 }
 
@@ -478,7 +486,7 @@ fn remark_rows(r: &Reproduction) -> String {
 }
 
 /// The whole report.
-pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
+pub fn render(r: &Reproduction, ability: &[SweepPoint], peaks: &RunPeaks) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -495,7 +503,11 @@ pub fn render(r: &Reproduction, ability: &[SweepPoint]) -> String {
     );
     let _ = writeln!(s, "## The paper's claims beside the measured values\n");
     s.push_str(&claims_table(r));
-    s.push_str(&unstated_claims(r, ability));
+    s.push_str(&unstated_claims(r, ability, peaks));
+    let _ = writeln!(
+        s,
+        "\n![Remark 1: local stiffness of the dead-zone term against the PD's](remark1_stiffness.png)"
+    );
     let _ = writeln!(
         s,
         "\nThe PD-to-AAN effort ratio differs from the paper's {} because the paper's subject model is",
@@ -622,7 +634,8 @@ mod tests {
     #[test]
     fn docs_links_work_from_the_report_folder() {
         let text = "see [docs/scenarios.md](scenarios.md) and ![f](fig.png), [web](https://x/y.md)";
-        let root = std::env::temp_dir().join(format!("cdpr-report-links-{}", std::process::id()));
+        let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../target"))
+            .join(format!("cdpr-report-links-{}", std::process::id()));
         let out = root.join("results").join("paper");
         std::fs::create_dir_all(&out).unwrap();
         let linked = with_docs_links(text, &out);
@@ -641,6 +654,13 @@ mod tests {
         // choices.md's links are relative to docs/
         assert!(CHOICES.contains("](scenarios.md)"));
         let _ = std::fs::remove_dir_all(&root);
+        // outside the repository the page is named, not linked by a climb out of it
+        let away = std::env::temp_dir().join(format!("cdpr-report-away-{}", std::process::id()));
+        std::fs::create_dir_all(&away).unwrap();
+        let named = with_docs_links(text, &away.join("paper"));
+        assert!(named.contains("see docs/scenarios.md and"), "{named}");
+        assert!(!named.contains(".."), "{named}");
+        let _ = std::fs::remove_dir_all(&away);
     }
 
     /// Section 4's claim, measured: crossing the cables enlarges the wrench-closure

@@ -16,6 +16,8 @@ mod inputs;
 mod newcomer;
 #[path = "cli/out_folder.rs"]
 mod out_folder;
+#[path = "cli/paper_claims.rs"]
+mod paper_claims;
 #[path = "cli/results_folder.rs"]
 mod results_folder;
 #[path = "cli/robot_side.rs"]

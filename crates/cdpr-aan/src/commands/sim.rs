@@ -580,8 +580,12 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
             None,
         )
     };
-    let (rep, [rec1, rec2, rec3]) = paper::Reproduction::run_with(&run_one)?;
-    drop(rec1);
+    let (rep, recs) = paper::Reproduction::run_with(&run_one)?;
+    let peaks = crate::paper_rows::RunPeaks {
+        max_w_norm: recs.iter().map(|r| r.max_w_norm).fold(0.0, f64::max),
+        max_tau0: std::array::from_fn(|k| recs.iter().map(|r| r.max_tau0[k]).fold(0.0, f64::max)),
+    };
+    let [_, rec2, rec3] = recs;
     figures::dead_zone_figure(out)?;
     figures::effort_comparison(out, &rec2, &rec3)?;
     figures::path_comparison(out, &rec2, &rec3)?;
@@ -598,9 +602,10 @@ pub fn reproduce(args: ReproduceArgs) -> Result<()> {
     )?;
     let ability = rep.ability_sweep()?;
     report::ability_figures(out, &ability)?;
+    crate::paper_rows::figures(out)?;
     write_atomic(
         &out.join("report.md"),
-        report::with_docs_links(&report::render(&rep, &ability), target).as_bytes(),
+        report::with_docs_links(&report::render(&rep, &ability, &peaks), target).as_bytes(),
     )?;
     manifest::write_study(
         out,
