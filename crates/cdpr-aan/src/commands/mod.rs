@@ -11,6 +11,7 @@ pub mod patients;
 pub mod progress;
 pub mod safety;
 pub mod scenario;
+pub mod seeds;
 pub mod sim;
 pub mod study;
 

@@ -272,6 +272,8 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     };
     // every scenario checked, and its initial weights resolved once for all its seeds
     let mut runs: Vec<(Scenario, RunOptions)> = Vec::new();
+    // each run's scenario and seed when it is one of --seeds
+    let mut seeded: Vec<Option<(String, u64)>> = Vec::new();
     for name in &args.scenarios {
         let mut s = Scenario::resolve(name)?;
         if let Some(law) = args.law {
@@ -281,7 +283,10 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
         cdpr_sim::run::preflight(&s).with_context(context)?;
         let options = resolved_weights(&s, &plain).with_context(context)?;
         match &seeds {
-            None => runs.push((s, options)),
+            None => {
+                runs.push((s, options));
+                seeded.push(None);
+            }
             Some(range) => {
                 if !s.faults.is_random() {
                     eprintln!(
@@ -294,6 +299,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
                     r.faults.seed = seed;
                     r.name = format!("{}-seed{seed}", s.name);
                     runs.push((r, options.clone()));
+                    seeded.push(Some((s.name.clone(), seed)));
                 }
             }
         }
@@ -372,8 +378,10 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
     });
     bar.finish_and_clear();
     let mut failed = 0;
-    for ((s, _), r) in runs.iter().zip(&results) {
+    for (((s, _), r), seed) in runs.iter().zip(&results).zip(&seeded) {
         match r {
+            // a seed's run is in the summary across seeds (and its own summary.json)
+            Ok(_) if seed.is_some() => {}
             Ok(sum) => {
                 let last = sum.last_cycle().cloned().unwrap_or_default();
                 let sup = &sum.supervisor;
@@ -399,6 +407,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             }
         }
     }
+    super::seeds::report(&base, &seeded, &results)?;
     println!(
         "{} runs, {failed} failed; results in {}",
         runs.len(),

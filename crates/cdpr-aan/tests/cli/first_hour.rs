@@ -66,6 +66,60 @@ fn sweep_shows_the_minimised_metric_and_greys_what_breaks_a_constraint() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `--seeds A:B --summary-only` prints one line per distinct warning (how many seeds, which)
+/// and a summary across the seeds, which it also writes.
+#[test]
+fn seeds_share_their_warnings_and_are_summarised_across() {
+    let dir = scratch("seeds-summary");
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../examples/sim1-noisy.toml"
+    );
+    let o = cdpr(&[
+        "simulate",
+        scenario,
+        "--seeds",
+        "1:20",
+        "--summary-only",
+        "--cycles",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    let warnings: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.starts_with("warning"))
+        .collect();
+    assert!(warnings.len() <= 2, "{stderr}");
+    let mut seen = std::collections::BTreeSet::new();
+    for w in &warnings {
+        assert!(w.contains(" of 20 seeds ("), "{w}");
+        assert!(seen.insert(w.split("): ").nth(1).unwrap_or(w)), "{stderr}");
+    }
+    assert!(stdout.contains("sim1-noisy across 20 seeds"), "{stdout}");
+    let file = dir.join("sim1-noisy-seeds-summary.csv");
+    let csv = std::fs::read_to_string(&file).unwrap();
+    assert!(csv.starts_with("metric,mean,std,min,max,seeds\n"), "{csv}");
+    let rms = csv
+        .lines()
+        .find(|l| l.starts_with("rms_position_error_m,"))
+        .unwrap();
+    let v: Vec<f64> = rms.split(',').skip(1).map(|x| x.parse().unwrap()).collect();
+    // mean within [min, max], a spread, 20 seeds
+    assert!(
+        v[2] <= v[0] && v[0] <= v[3] && v[1] > 0.0 && v[4] == 20.0,
+        "{rms}"
+    );
+    // at most a line per seed's folder, not a line per seed in the terminal
+    assert!(stdout.lines().count() < 20, "{stdout}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `--phi-range -0.7,0.2` samples 0.2 exactly, and its titles read 0.2.
 #[test]
 fn workspace_phi_range_includes_its_end_exactly() {
