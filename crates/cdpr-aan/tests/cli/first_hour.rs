@@ -120,6 +120,65 @@ fn seeds_share_their_warnings_and_are_summarised_across() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `scenario show` lists every key a scenario file accepts: each section's keys as the
+/// file's own error for an unknown key names them.
+#[test]
+fn scenario_show_lists_every_key_the_file_accepts() {
+    let o = cdpr(&["scenario", "show", "sim1"]);
+    assert!(o.status.success());
+    let shown = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(shown.contains("[actuators]"), "{shown}");
+    assert!(shown.contains("true_robot"), "{shown}");
+    let dir = scratch("scenario-keys");
+    let sections: Vec<String> = shown
+        .lines()
+        .map(|l| l.trim_start_matches('#').trim())
+        .filter(|l| l.starts_with('[') && l.ends_with(']') && !l.contains(' '))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').to_string())
+        .collect();
+    assert!(sections.len() >= 10, "{sections:?}");
+    let key_listed = |section: &str, key: &str| {
+        let mut inside = section.is_empty();
+        shown.lines().any(|l| {
+            let t = l.trim_start_matches('#').trim();
+            if t.starts_with("--- every key") {
+                // the listing starts again at the top level
+                inside = section.is_empty();
+                return false;
+            }
+            if t.starts_with('[') && t.ends_with(']') && !t.contains(' ') {
+                inside = t == format!("[{section}]");
+                return false;
+            }
+            inside && t.split_once('=').is_some_and(|(k, _)| k.trim() == key)
+        })
+    };
+    for section in std::iter::once(String::new()).chain(sections) {
+        let file = dir.join("probe.toml");
+        let header = if section.is_empty() {
+            String::new()
+        } else {
+            format!("[{section}]\n")
+        };
+        std::fs::write(&file, format!("{header}not_a_key_at_all = 1\n")).unwrap();
+        let o = cdpr(&["scenario", "show", file.to_str().unwrap()]);
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        let expected = err.split_once("expected").map_or("", |(_, e)| e);
+        let keys: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+        assert!(!keys.is_empty(), "[{section}]: {err}");
+        for key in keys {
+            // a section of the top level is listed as its header
+            let is_section = section.is_empty() && shown.contains(&format!("[{key}]"));
+            assert!(
+                is_section || key_listed(&section, key),
+                "`{key}` of [{section}] missing from scenario show"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `--phi-range -0.7,0.2` samples 0.2 exactly, and its titles read 0.2.
 #[test]
 fn workspace_phi_range_includes_its_end_exactly() {
