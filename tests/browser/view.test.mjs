@@ -153,6 +153,23 @@ await test("a reproduce folder offers its three runs", async () => {
   } finally { child.kill(); }
 });
 
+await test("a benchmark folder's page has its table, rounded, and no robot canvas", async () => {
+  const bench = path.join(out, "bench");
+  run("benchmark", "--laws", "aan,pd", "--abilities", "0.5:0.5:1", "--subjects", "able", "--cycles", "1", "--out", bench);
+  const html = path.join(out, "bench.html");
+  run("view", bench, "--html", html);
+  const { page, errors } = await open("file://" + html);
+  await page.waitForFunction(() => window.cdprView && window.cdprView.ready);
+  assert.equal(await page.$("#robot"), null, "no robot canvas without a run");
+  assert.equal(await page.$("#play"), null, "no play controls without a run");
+  const cells = await page.$$eval("#study td", (tds) => tds.map((t) => t.textContent));
+  assert.ok(cells.length > 10, `the table: ${cells.length} cells`);
+  const long = cells.filter((t) => /^-?\d*\.\d+(e-?\d+)?$/.test(t) && t.replace(/e.*$/, "").replace(/[-.]/g, "").replace(/^0+/, "").length > 4);
+  assert.deepEqual(long, [], "numbers to 4 significant digits");
+  await page.screenshot({ path: path.join(out, "view-benchmark.png") });
+  assert.deepEqual(errors, [], "no console errors");
+});
+
 await test("serve --view streams the session live, and its folder replays from session.mcap", async () => {
   const plant = spawn(bin, ["plant", "sim1", "--listen", "127.0.0.1:0", "--wait", "30"], { stdio: ["ignore", "pipe", "ignore"] });
   const addr = await within(30000, "plant to listen", new Promise((resolve) => {

@@ -362,7 +362,14 @@
     studyTable(index.table);
     const sel = $("run");
     for (const name of index.runs) { const o = document.createElement("option"); o.textContent = name; sel.appendChild(o); }
-    if (!index.runs.length) { status("study table"); return; }
+    if (!index.runs.length) {
+      // a study (benchmark, sweep, robustness): its table and figures, no robot to animate
+      document.querySelector("main").remove();
+      $("run").parentElement.remove();
+      status("study table");
+      view.ready = true;
+      return;
+    }
     return getRun(index.runs[0]).then((run) => {
       load(run);
       if (index.live || run.live) goLive();

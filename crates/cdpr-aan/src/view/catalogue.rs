@@ -67,12 +67,64 @@ pub(super) fn study_table(dir: &Path) -> Result<Option<Value>> {
                 None => break,
             }
         }
+        round_columns(&mut rows);
         let figures = study_figures(dir)?;
         return Ok(Some(
             json!({"file": name, "header": header, "rows": rows, "figures": figures}),
         ));
     }
     Ok(None)
+}
+
+/// Fewest significant digits a table's numbers are shown with.
+pub(super) const TABLE_DIGITS: usize = 4;
+
+/// `v` to `digits` significant digits, in its shortest form (`176.6`, not
+/// `176.58000000000473`).
+fn to_digits(v: f64, digits: usize) -> String {
+    let rounded: f64 = format!("{v:.*e}", digits.saturating_sub(1))
+        .parse()
+        .unwrap_or(v);
+    format!("{rounded}")
+}
+
+/// The numbers of a study table rounded to their meaning: each column's decimals to
+/// [`TABLE_DIGITS`] significant digits, or as many more (up to 17) as keep its distinct
+/// values distinct; whole numbers and text stay as written.
+pub(super) fn round_columns(rows: &mut [Vec<String>]) {
+    let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
+    let decimal = |t: &str| {
+        t.contains(['.', 'e', 'E'])
+            && t.parse::<f64>().is_ok_and(f64::is_finite)
+            && !t.contains(|c: char| c.is_ascii_alphabetic() && c != 'e' && c != 'E')
+    };
+    for j in 0..columns {
+        let mut values: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| r.get(j))
+            .filter(|t| decimal(t))
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        if values.is_empty() {
+            continue;
+        }
+        values.sort_by(f64::total_cmp);
+        values.dedup();
+        let digits = (TABLE_DIGITS..=17)
+            .find(|&d| {
+                let mut shown: Vec<String> = values.iter().map(|v| to_digits(*v, d)).collect();
+                shown.dedup();
+                shown.len() == values.len()
+            })
+            .unwrap_or(17);
+        for cell in rows.iter_mut().filter_map(|r| r.get_mut(j)) {
+            if decimal(cell)
+                && let Ok(v) = cell.parse::<f64>()
+            {
+                *cell = to_digits(v, digits);
+            }
+        }
+    }
 }
 
 /// The runs of a folder: (name, folder).

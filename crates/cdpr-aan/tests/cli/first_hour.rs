@@ -3,7 +3,7 @@
 //! are summarised across; `scenario show` lists every key; grids keep their ends exactly;
 //! a study folder's page shows rounded numbers.
 
-use super::{cdpr, scratch};
+use super::{cdpr, scratch, view_server};
 
 /// `sweep --minimize X` shows X in its table, and its heat maps grey the cells that break
 /// `--subject-to`, with a legend.
@@ -202,5 +202,53 @@ fn workspace_phi_range_includes_its_end_exactly() {
     assert_eq!(phis.last().unwrap().as_f64(), Some(0.2));
     let svg = std::fs::read_to_string(out.join("closure.svg")).unwrap();
     assert!(svg.contains("phi in [-0.7, 0.2] rad"), "title");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A study folder's page (a sweep's table) shows numbers to 4 significant digits, not the
+/// 17 of the CSV, unless a column needs more to keep its values apart; whole numbers and
+/// text stay as written.
+#[test]
+fn view_of_a_study_folder_rounds_its_numbers() {
+    let dir = scratch("view-rounded");
+    let out = dir.join("sweep");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(
+        out.join("sweep.csv"),
+        "subject.ability,law,status,effort_integral,cycles_to_converge\n\
+         0.5,aan,ok,176.58000000000473,3\n\
+         0.50001,aan,ok,0.000012345678,12345\n\
+         0.6,pd,failed: held,0.1,\n",
+    )
+    .unwrap();
+    let html = dir.join("sweep.html");
+    let o = cdpr(&[
+        "view",
+        out.to_str().unwrap(),
+        "--html",
+        html.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let data = view_server::embedded(&html);
+    let rows: Vec<Vec<&str>> = data["index"]["table"]["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|c| c.as_str().unwrap())
+                .collect()
+        })
+        .collect();
+    assert_eq!(
+        rows,
+        [
+            ["0.5", "aan", "ok", "176.6", "3"],
+            ["0.50001", "aan", "ok", "0.00001235", "12345"],
+            ["0.6", "pd", "failed: held", "0.1", ""],
+        ]
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
