@@ -120,7 +120,7 @@ pub fn accepted_keys(path: &[&str]) -> Option<Vec<String>> {
 }
 
 /// Keys a scenario leaves out when unset, with what they take: (section, key, line).
-const OPTIONAL_KEYS: [(&str, &str, &str); 11] = [
+const OPTIONAL_KEYS: [(&str, &str, &str); 12] = [
     (
         "",
         "robot",
@@ -135,6 +135,11 @@ const OPTIONAL_KEYS: [(&str, &str, &str); 11] = [
         "subject",
         "path",
         "path = \"wrench.csv\"   # kind = \"recorded\": one cycle t,fx,fy,mz (s, N, N, N m)",
+    ),
+    (
+        "trajectory",
+        "period",
+        "period = 3.0   # s, one cycle; unset: 3 s for the gait, the file's own for kind = \"csv\" (set: stretched to it)",
     ),
     (
         "trajectory",
