@@ -6,6 +6,8 @@ use std::process::{Command, Output};
 
 #[path = "cli/benchmark.rs"]
 mod benchmark;
+#[path = "cli/first_hour.rs"]
+mod first_hour;
 #[path = "cli/first_session.rs"]
 mod first_session;
 #[path = "cli/hardware_model.rs"]
@@ -16,6 +18,8 @@ mod inputs;
 mod newcomer;
 #[path = "cli/out_folder.rs"]
 mod out_folder;
+#[path = "cli/paper_claims.rs"]
+mod paper_claims;
 #[path = "cli/results_folder.rs"]
 mod results_folder;
 #[path = "cli/robot_side.rs"]
