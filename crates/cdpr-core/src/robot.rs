@@ -30,18 +30,87 @@ pub const MAX_CABLES: usize = 8;
 /// the robustness study goes to 6 N).
 pub const COULOMB_SMOOTHING: [Real; 3] = [0.01, 0.01, 0.1];
 
+/// Largest swivel-pulley radius accepted (m).
+pub const MAX_PULLEY_RADIUS: Real = 1.0;
+
 /// One cable: where it leaves the frame and where it is tied to the body. With the
 /// `serde` feature, a `[[cables]]` table of a robot file.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Cable {
-    /// Anchor `A_i` on the fixed frame, base coordinates (m).
+    /// Anchor `A_i` on the fixed frame, base coordinates (m): the point the cable leaves
+    /// the frame from, or with a pulley the pulley's centre.
     #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub anchor: Vector2,
     /// Attachment `b_i` on the body, body coordinates (m).
     #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
     pub attachment: Vector2,
+    /// Radius (m) of a pulley in the plane, centred at the anchor, that the cable leaves
+    /// the frame over, signed by the way the cable runs round it on its way to the body:
+    /// `> 0` counterclockwise, `< 0` clockwise (y up). 0 (default): a point anchor. The exit
+    /// point moves with the cable's direction ([`pulley_cable`]).
+    #[cfg_attr(
+        feature = "serde",
+        serde(default, skip_serializing_if = "crate::robot::is_zero")
+    )]
+    pub pulley_radius: Real,
+}
+
+impl Cable {
+    /// A cable from the point `anchor` to `attachment` (no pulley).
+    pub const fn new(anchor: Vector2, attachment: Vector2) -> Self {
+        Self {
+            anchor,
+            attachment,
+            pulley_radius: 0.0,
+        }
+    }
+}
+
+/// Whether a pulley radius is zero (a robot file leaves such a key out).
+#[cfg(feature = "serde")]
+pub(crate) fn is_zero(v: &Real) -> bool {
+    *v == 0.0
+}
+
+/// The cable over a pulley of signed radius `radius` (see [`Cable::pulley_radius`])
+/// centred at `centre`, to the body point `point`: its length and the unit vector from the
+/// body point toward the exit point (the direction it pulls the body), or `None` when the
+/// point is on or inside the pulley.
+///
+/// With `d = point - centre`, `D = |d|`, `r = |radius|`, the exit point is where the
+/// straight part touches the pulley, at angle `beta - sign(radius) acos(r / D)` from the
+/// centre (`beta` the angle of `d`), and the length is the straight part
+/// `sqrt(D^2 - r^2)` plus the arc `radius * theta`, `theta` the angle of the exit point
+/// counted counterclockwise from `reference` (rad; the arc's zero). The length's gradient in
+/// the body point is the straight part's direction, as for a point anchor there.
+pub fn pulley_cable(
+    centre: Vector2,
+    point: Vector2,
+    radius: Real,
+    reference: Real,
+) -> Option<(Real, Vector2)> {
+    let d = point - centre;
+    let big_d = d.norm();
+    let r = radius.abs();
+    if !(big_d > r + MIN_LENGTH) {
+        return None;
+    }
+    let beta = d.y.atan2(d.x);
+    let gamma = (r / big_d).acos();
+    let exit_angle = beta - radius.signum() * gamma;
+    let (sin, cos) = exit_angle.sin_cos();
+    let exit = centre + Vector2::new(cos, sin) * r;
+    let straight = point - exit;
+    let length = straight.norm();
+    if !(length >= MIN_LENGTH) {
+        return None;
+    }
+    // the arc from the reference, within (-pi, pi]
+    let mut theta = exit_angle - reference;
+    theta -= (theta / core::f64::consts::TAU).round() * core::f64::consts::TAU;
+    Some((length + radius * theta, -straight / length))
 }
 
 /// A robot with any number of cables, as a robot file describes it (with the `serde`
@@ -148,10 +217,7 @@ pub struct CableRobot<const N: usize> {
 impl CableRobot<4> {
     /// The default robot of docs/scenarios.md section 1: a 4-cable cross configuration, 1.7 m x 1.9 m frame.
     pub fn paper() -> Self {
-        let cable = |ax, ay, bx, by| Cable {
-            anchor: Vector2::new(ax, ay),
-            attachment: Vector2::new(bx, by),
-        };
+        let cable = |ax, ay, bx, by| Cable::new(Vector2::new(ax, ay), Vector2::new(bx, by));
         Self {
             cables: [
                 cable(-0.90, 1.60, 0.12, 0.15),
@@ -177,10 +243,7 @@ impl CableRobot<6> {
     /// cable 1, 2, 5 or 6.
     pub fn six_cable_example() -> Self {
         let p = CableRobot::paper();
-        let cable = |ax, ay, bx, by| Cable {
-            anchor: Vector2::new(ax, ay),
-            attachment: Vector2::new(bx, by),
-        };
+        let cable = |ax, ay, bx, by| Cable::new(Vector2::new(ax, ay), Vector2::new(bx, by));
         Self {
             cables: [
                 p.cables[0],
@@ -206,7 +269,8 @@ impl CableRobot<6> {
 pub struct Kinematics<const N: usize> {
     /// The pose these were computed at.
     pub pose: Pose,
-    /// Cable lengths `l_i = |B_i - A_i|` (m).
+    /// Cable lengths `l_i = |B_i - A_i|` (m); over a pulley, its straight part plus the arc
+    /// ([`pulley_cable`]).
     pub lengths: Lengths<N>,
     /// The Jacobian, row `i = [s_ix, s_iy, (b_i' x s_i)_z] / l_i` (paper section 2).
     pub jacobian: Jacobian<N>,
@@ -265,6 +329,13 @@ impl<const N: usize> CableRobot<N> {
             {
                 return Err(ModelError::GeometryOutOfRange { cable: i + 1 });
             }
+            if !(c.pulley_radius.abs() <= MAX_PULLEY_RADIUS) {
+                return Err(ModelError::Parameter {
+                    name: "pulley_radius",
+                    value: c.pulley_radius,
+                    expected: "a radius from -1 to 1 m (the sign is the way the cable runs round it)",
+                });
+            }
             for (j, d) in self.cables.iter().enumerate().skip(i + 1) {
                 if (c.anchor - d.anchor).norm() < MIN_LENGTH {
                     return Err(ModelError::CoincidentAnchors {
@@ -311,7 +382,9 @@ impl<const N: usize> CableRobot<N> {
     }
 
     /// Lengths and Jacobian at `pose` (paper section 2): with `s_i = B_i - A_i`,
-    /// `l_i = |s_i|` and `J_i = [s_i^T, (b_i' x s_i)_z] / l_i`, `b_i' = R(phi) b_i`.
+    /// `l_i = |s_i|` and `J_i = [s_i^T, (b_i' x s_i)_z] / l_i`, `b_i' = R(phi) b_i`. Over a
+    /// pulley `A_i` is the exit point and `l_i` adds the arc ([`pulley_cable`], the arc
+    /// counted from the direction of the anchors' centroid).
     ///
     /// Fails when the pose is not finite (a diverged simulation or estimate) or a cable has
     /// zero length (its direction is undefined).
@@ -325,6 +398,25 @@ impl<const N: usize> CableRobot<N> {
         let mut jacobian = Jacobian::<N>::zeros();
         for (i, cable) in self.cables.iter().enumerate() {
             let lever = rot * cable.attachment;
+            if cable.pulley_radius != 0.0 {
+                let point = Vector2::new(pose.x + lever.x, pose.y + lever.y);
+                let (l, toward) = pulley_cable(
+                    cable.anchor,
+                    point,
+                    cable.pulley_radius,
+                    self.pulley_reference(i),
+                )
+                .ok_or(ModelError::ZeroLengthCable {
+                    cable: i + 1,
+                    pose: [pose.x, pose.y, pose.z],
+                })?;
+                let s = -toward;
+                lengths[i] = l;
+                jacobian[(i, 0)] = s.x;
+                jacobian[(i, 1)] = s.y;
+                jacobian[(i, 2)] = crate::math::cross_z(&lever, &s);
+                continue;
+            }
             let s = Vector2::new(
                 pose.x + lever.x - cable.anchor.x,
                 pose.y + lever.y - cable.anchor.y,
@@ -349,10 +441,30 @@ impl<const N: usize> CableRobot<N> {
         })
     }
 
-    /// Cable lengths only (m).
+    /// Cable lengths only (m); NaN for a cable of zero length (or inside its pulley).
     pub fn cable_lengths(&self, pose: &Pose) -> Lengths<N> {
         let b = self.attachment_points(pose);
-        Tensions::<N>::from_fn(|i, _| (b[i] - self.cables[i].anchor).norm())
+        Tensions::<N>::from_fn(|i, _| {
+            let c = &self.cables[i];
+            if c.pulley_radius == 0.0 {
+                (b[i] - c.anchor).norm()
+            } else {
+                pulley_cable(c.anchor, b[i], c.pulley_radius, self.pulley_reference(i))
+                    .map_or(Real::NAN, |(l, _)| l)
+            }
+        })
+    }
+
+    /// The zero of cable `i`'s pulley arc (rad): the direction from its anchor toward the
+    /// centroid of every anchor, a direction the exit point never reaches the far side of.
+    pub fn pulley_reference(&self, i: usize) -> Real {
+        let centroid = self
+            .cables
+            .iter()
+            .fold(Vector2::zeros(), |a, c| a + c.anchor)
+            / N as Real;
+        let d = centroid - self.cables[i].anchor;
+        d.y.atan2(d.x)
     }
 }
 

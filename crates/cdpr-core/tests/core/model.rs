@@ -52,12 +52,8 @@ fn pose() -> impl Strategy<Value = Pose> {
 
 /// Robots with 4 to 6 cables of random anchors on a 2 m frame.
 fn cable() -> impl Strategy<Value = Cable> {
-    (-1.0..1.0f64, -0.5..2.0f64, -0.15..0.15f64, -0.15..0.15f64).prop_map(|(ax, ay, bx, by)| {
-        Cable {
-            anchor: Vector2::new(ax, ay),
-            attachment: Vector2::new(bx, by),
-        }
-    })
+    (-1.0..1.0f64, -0.5..2.0f64, -0.15..0.15f64, -0.15..0.15f64)
+        .prop_map(|(ax, ay, bx, by)| Cable::new(Vector2::new(ax, ay), Vector2::new(bx, by)))
 }
 
 proptest! {
@@ -80,6 +76,39 @@ proptest! {
                 prop_assert!((fd[i] - kin.jacobian[(i, k)]).abs() < 1e-7, "dl{}/dq{} fd {} J {}", i, k, fd[i], kin.jacobian[(i, k)]);
             }
         }
+    }
+
+    /// Over swivel pulleys (radius up to 5 cm, either way round) the Jacobian is still the
+    /// gradient of the lengths (so the tension that pulls the body along the straight part
+    /// does the work the length change says), and a pulley of 1 um is a point anchor to
+    /// within its arc: the exit point moving with the cable's direction is the only change.
+    #[test]
+    fn pulley_jacobian_matches_finite_difference(
+        q in pose(),
+        radii in prop::array::uniform4(-0.05..0.05f64),
+    ) {
+        let mut robot = CableRobot::paper();
+        for (c, r) in robot.cables.iter_mut().zip(radii) {
+            c.pulley_radius = r;
+        }
+        let Ok(kin) = robot.kinematics(&q) else { return Ok(()) };
+        prop_assume!(kin.lengths.iter().all(|l| l.is_finite()));
+        let h = 1e-6;
+        for k in 0..3 {
+            let mut dq = Pose::zeros();
+            dq[k] = h;
+            let fd = (robot.cable_lengths(&(q + dq)) - robot.cable_lengths(&(q - dq))) / (2.0 * h);
+            for i in 0..4 {
+                prop_assert!((fd[i] - kin.jacobian[(i, k)]).abs() < 1e-7, "dl{}/dq{} fd {} J {}", i, k, fd[i], kin.jacobian[(i, k)]);
+            }
+        }
+        let point = CableRobot::paper().kinematics(&q).unwrap();
+        for c in robot.cables.iter_mut() {
+            c.pulley_radius = c.pulley_radius.signum() * 1e-6;
+        }
+        let tiny = robot.kinematics(&q).unwrap();
+        prop_assert!((tiny.lengths - point.lengths).amax() < 1e-5);
+        prop_assert!((tiny.jacobian - point.jacobian).amax() < 1e-5);
     }
 
     /// The null vector spans the kernel of J^T: J^T n = 0, |n| = 1, sum n > 0.
@@ -527,4 +556,27 @@ proptest! {
             prop_assert!((f[k] - paper).abs() <= 0.005 * robot.coulomb_friction[k], "{k}: {} vs {paper}", f[k]);
         }
     }
+}
+
+/// A pulley's exit point is where the straight part touches it: at the radius from the
+/// centre, and the straight part at right angles to that radius (a tangent); the cable
+/// leaves on the side its sign says (counterclockwise round the pulley: the exit point to
+/// the right of the line from the centre to the body).
+#[test]
+fn a_pulleys_exit_point_is_a_tangent_point_on_the_side_its_sign_says() {
+    use cdpr_core::robot::pulley_cable;
+    let centre = Vector2::new(-0.9, 1.6);
+    let point = Vector2::new(0.1, 0.5);
+    for radius in [0.02, -0.02] {
+        let (length, toward) = pulley_cable(centre, point, radius, 0.0).unwrap();
+        let d = (point - centre).norm();
+        let straight = (d * d - radius * radius).sqrt();
+        let exit = point + toward * straight;
+        assert!(((exit - centre).norm() - radius.abs()).abs() < 1e-12);
+        assert!(toward.dot(&(exit - centre)).abs() < 1e-12, "tangent");
+        let side = cdpr_core::math::cross_z(&(point - centre), &(exit - centre));
+        assert_eq!(side < 0.0, radius > 0.0, "radius {radius}: side {side}");
+        assert!(length.is_finite());
+    }
+    assert!(pulley_cable(centre, centre + Vector2::new(0.01, 0.0), 0.02, 0.0).is_none());
 }

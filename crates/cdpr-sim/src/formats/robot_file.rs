@@ -204,6 +204,9 @@ impl RobotFileExt for RobotDescription {
             "# anchor: where the cable leaves the frame, base frame, m (x forward, y up).\n",
         );
         s.push_str("# attachment: where it is tied to the body, body frame, m.\n");
+        s.push_str(
+            "# pulley_radius (optional, m): the cable leaves over a pulley in the plane centred at\n# the anchor; > 0 when it runs counterclockwise round it toward the body, < 0 clockwise.\n",
+        );
         for (i, c) in self.cables.iter().enumerate() {
             s.push_str(&format!(
                 "\n[[cables]]   # cable {}\nanchor = {}\nattachment = {}\n",
@@ -211,6 +214,9 @@ impl RobotFileExt for RobotDescription {
                 arr(c.anchor.as_slice()),
                 arr(c.attachment.as_slice())
             ));
+            if c.pulley_radius != 0.0 {
+                s.push_str(&format!("pulley_radius = {:?}\n", c.pulley_radius));
+            }
         }
         s
     }
