@@ -43,6 +43,20 @@ fn made_by_us(dir: &Path) -> bool {
         .is_some_and(|v| v["tool"] == "cdpr-aan")
 }
 
+/// The file that links a published folder to the session store: `simulate --patient` and
+/// `serve --patient` write it into the staging folder, so the folder says it is a
+/// patient's recorded session (its patient, date and store).
+pub const SESSION_MARK: &str = "session-record.json";
+
+/// What marks a folder as a recorded session, which no command replaces or writes into: a
+/// robot's `session.mcap`, a `sensors.csv` (what `calibrate` reads), or [`SESSION_MARK`]
+/// (a session of the store). The first one present, if any.
+pub fn recorded_session(dir: &Path) -> Option<&'static str> {
+    ["session.mcap", "sensors.csv", SESSION_MARK]
+        .into_iter()
+        .find(|name| std::fs::symlink_metadata(dir.join(name)).is_ok())
+}
+
 /// Whether `target` is the working folder or holds it.
 fn holds_working_folder(target: &Path) -> bool {
     let (Ok(cwd), Ok(t)) = (
@@ -55,9 +69,10 @@ fn holds_working_folder(target: &Path) -> bool {
 }
 
 /// The rule of every `--out` folder, checked before any work: a new path, an empty folder
-/// or a folder this program made (it holds our `manifest.json`) may be replaced; a file, a
-/// symbolic link, a folder holding anything else, or a folder that holds the working
-/// folder is refused with one sentence naming what is there. Nothing is touched.
+/// or a folder this program made (it holds our `manifest.json`) may be replaced, unless it
+/// holds a recorded session ([`recorded_session`]); a file, a symbolic link, a recorded
+/// session, a folder holding anything else, or a folder that holds the working folder is
+/// refused with one sentence naming what is there. Nothing is touched.
 pub fn check_target(target: &Path) -> Result<()> {
     let shown = target.display();
     let Ok(meta) = std::fs::symlink_metadata(target) else {
@@ -79,6 +94,11 @@ pub fn check_target(target: &Path) -> Result<()> {
             "--out {shown} is the folder you are in, or holds it: results replace their folder whole, so give a folder of their own, e.g. --out results/run (nothing was touched)"
         );
     }
+    if let Some(name) = recorded_session(target) {
+        bail!(
+            "--out {shown} holds a recorded session ({name}): a recorded session is never replaced or written into, so give a new folder (nothing was touched)"
+        );
+    }
     let mut entries: Vec<String> = std::fs::read_dir(target)
         .with_context(|| format!("cannot read {shown}"))?
         .flatten()
@@ -96,6 +116,46 @@ pub fn check_target(target: &Path) -> Result<()> {
         "--out {shown} holds files this program did not make ({}{more}): results replace their folder whole, so give a new or empty folder (nothing was touched)",
         entries[0]
     );
+}
+
+/// Refuses an `--out` folder that is the folder `input` or lies inside it: a command never
+/// writes into what it reads. (A file as `input` is kept by [`check_target`], which
+/// refuses a file as `--out`.)
+pub fn check_not_inside(target: &Path, input: &Path, what: &str) -> Result<()> {
+    if !input.is_dir() {
+        return Ok(());
+    }
+    let folder = input.to_path_buf();
+    let (Ok(input), Ok(out)) = (
+        std::fs::canonicalize(&folder),
+        std::path::absolute(target).map(|t| {
+            // the nearest existing ancestor, resolved; the rest as given
+            let mut base = t.clone();
+            let mut rest = Vec::new();
+            while std::fs::canonicalize(&base).is_err() {
+                match (base.file_name(), base.parent()) {
+                    (Some(n), Some(p)) => {
+                        rest.push(n.to_os_string());
+                        base = p.to_path_buf();
+                    }
+                    _ => break,
+                }
+            }
+            let mut resolved = std::fs::canonicalize(&base).unwrap_or(base);
+            resolved.extend(rest.iter().rev());
+            resolved
+        }),
+    ) else {
+        return Ok(());
+    };
+    if out.starts_with(&input) {
+        bail!(
+            "--out {} is {what} ({}) or inside it: a command never writes into its input, so give a folder of its own (nothing was touched)",
+            target.display(),
+            folder.display()
+        );
+    }
+    Ok(())
 }
 
 /// The rule of an `--html`-like output file: a new path, or a file this program wrote

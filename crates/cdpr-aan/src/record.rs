@@ -31,6 +31,9 @@ pub struct RecordOptions {
     pub every: u64,
     /// Write `timeseries.csv.gz` (`--compress`).
     pub compress: bool,
+    /// The dead zone's width (m) the run's convergence and time in the dead zone are
+    /// measured with: [`cdpr_sim::metrics::DEAD_ZONE_M`], or a patient's width.
+    pub dead_zone_m: f64,
 }
 
 impl RecordOptions {
@@ -40,6 +43,7 @@ impl RecordOptions {
         figures: false,
         every: 1,
         compress: false,
+        dead_zone_m: cdpr_sim::metrics::DEAD_ZONE_M,
     };
 
     /// Everything, every sample, uncompressed.
@@ -48,6 +52,7 @@ impl RecordOptions {
         figures: true,
         every: 1,
         compress: false,
+        dead_zone_m: cdpr_sim::metrics::DEAD_ZONE_M,
     };
 
     /// The time-series file name these options write.
@@ -122,7 +127,7 @@ pub struct Recorder {
     /// Every `stride`-th sample of the whole run.
     pub decimated: Vec<Kept>,
     /// Per cycle, the time (s) with the position error inside the dead-zone tunnel
-    /// ([`cdpr_sim::metrics::DEAD_ZONE_M`]): the session store's "time in the dead zone".
+    /// ([`RecordOptions::dead_zone_m`]): the session store's "time in the dead zone".
     pub dead_zone_s: Vec<f64>,
     dt: f64,
     run_stride: u64,
@@ -253,7 +258,7 @@ impl Observer for Recorder {
         if self.dead_zone_s.len() <= cycle {
             self.dead_zone_s.resize(cycle + 1, 0.0);
         }
-        if (s.state.pose - s.desired.pose).xy().norm() <= cdpr_sim::metrics::DEAD_ZONE_M {
+        if (s.state.pose - s.desired.pose).xy().norm() <= self.options.dead_zone_m {
             self.dead_zone_s[cycle] += self.dt;
         }
         if s.cycle != self.current_cycle {

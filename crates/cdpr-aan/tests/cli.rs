@@ -14,6 +14,8 @@ mod inputs;
 mod newcomer;
 #[path = "cli/out_folder.rs"]
 mod out_folder;
+#[path = "cli/records.rs"]
+mod records;
 #[path = "cli/results_folder.rs"]
 mod results_folder;
 #[path = "cli/robot_side.rs"]

@@ -77,6 +77,35 @@ impl Date {
         }
     }
 
+    /// Checks the date of a session recorded `today`: not before 2000-01-01 (no session of
+    /// this robot is older; an earlier year is a typo), and not more than one day ahead of
+    /// `today` (a session is recorded on its day, and one day covers the clock of a
+    /// clinic on the other side of UTC's midnight). `--date` exists to enter past sessions.
+    pub fn check_session(self, today: Date) -> Result<(), StoreError> {
+        self.check_not_before_2000()?;
+        if self > today.plus_days(1) {
+            return Err(StoreError::Invalid(format!(
+                "date {self} is in the future (today is {today}, UTC): a session is recorded on or after its day (a typo?)"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Refuses a date before 2000-01-01 (what the store checks of every session; the
+    /// future is checked where a session is entered, since a simulated study dates its
+    /// visits ahead).
+    pub fn check_not_before_2000(self) -> Result<(), StoreError> {
+        let earliest = Date {
+            days: days_from_civil(2000, 1, 1),
+        };
+        if self < earliest {
+            return Err(StoreError::Invalid(format!(
+                "date {self} is before 2000-01-01: a session's date is the day it was walked (a typo?)"
+            )));
+        }
+        Ok(())
+    }
+
     /// Days since 1970-01-01.
     pub fn days(self) -> i64 {
         self.days
@@ -136,6 +165,18 @@ mod tests {
             "x",
         ] {
             assert!(Date::parse(bad).is_err(), "{bad}");
+        }
+        let today = Date::parse("2026-03-02").unwrap_or(Date { days: 0 });
+        for (d, ok) in [
+            ("2026-03-02", true),
+            ("2026-03-03", true),
+            ("2026-03-04", false),
+            ("2062-03-02", false),
+            ("2000-01-01", true),
+            ("1999-12-31", false),
+        ] {
+            let checked = Date::parse(d).and_then(|d| d.check_session(today));
+            assert_eq!(checked.is_ok(), ok, "{d}: {checked:?}");
         }
         let a = Date::parse("2026-12-30").ok();
         assert_eq!(

@@ -12,24 +12,33 @@
 //!   any moment leaves either the old store or the new one (never half a session);
 //! - `secure_delete` on, so deleted rows are overwritten, and [`Store::delete_patient`]
 //!   vacuums and truncates the write-ahead log after deleting;
-//! - the file is created with mode 0600 (its folder 0700): only its owner reads it.
+//! - the file is created with mode 0600 (its folder 0700): only its owner reads it;
+//! - a store is a file of ours: SQLite URIs, `:memory:`, FIFOs, devices and SQLite files
+//!   of other programs (another `application_id`, [`APPLICATION_ID`]) are refused before
+//!   anything is written.
 //!
 //! Readers and a writer may use one file at once (WAL): a reader sees the sessions committed
 //! before its read began. Waits on a lock are bounded by [`BUSY_TIMEOUT`].
 
 mod date;
+mod ids;
+mod open;
+mod read;
 mod records;
 mod schema;
+mod write;
 
-use records::check_text;
+pub use ids::{COMMON_FIRST_NAMES, check_id_is_code, check_patient_id};
 pub use records::{
-    CycleRecord, Deleted, Limits, LimitsRecord, NewSession, Patient, Session, check_patient_id,
+    CycleRecord, Deleted, LimitName, Limits, LimitsRecord, NewSession, Patient, Session,
 };
-pub use schema::{BUSY_TIMEOUT, MAX_PATIENT_ID, MAX_TEXT, MIGRATIONS, SCHEMA_VERSION};
+pub use schema::{
+    APPLICATION_ID, BUSY_TIMEOUT, MAX_PATIENT_ID, MAX_TEXT, MIGRATIONS, SCHEMA_VERSION,
+};
 
 pub use date::{Date, utc_now_rfc3339};
 
-use rusqlite::{Connection, OpenFlags, OptionalExtension, TransactionBehavior, params};
+use rusqlite::{Connection, OpenFlags, TransactionBehavior};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -75,7 +84,23 @@ pub enum StoreError {
     /// A bad value (a date, a text, a limit).
     #[error("{0}")]
     Invalid(String),
-    /// SQLite refused (a corrupt file, a full disk, a lock held too long).
+    /// The disk is full.
+    #[error(
+        "the disk holding the session store {path} is full: nothing was written; free some space and run the command again"
+    )]
+    DiskFull {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The file or its folder cannot be written.
+    #[error("the session store {path} cannot be written: {what}")]
+    ReadOnly {
+        /// The file.
+        path: PathBuf,
+        /// What is read-only.
+        what: String,
+    },
+    /// SQLite refused (a corrupt file, a lock held too long).
     #[error("the session store {path}: {source}")]
     Sqlite {
         /// The file.
@@ -104,34 +129,36 @@ pub fn default_path() -> Option<PathBuf> {
 /// An open session store.
 #[derive(Debug)]
 pub struct Store {
-    conn: Connection,
-    path: PathBuf,
+    pub(crate) conn: Connection,
+    pub(crate) path: PathBuf,
+    /// The file opened (device, inode).
+    identity: Option<(u64, u64)>,
 }
 
 impl Store {
     /// Opens the store at `path`, creating it (mode 0600, its folder 0700) if missing, and
-    /// brings its schema up to [`SCHEMA_VERSION`].
+    /// brings its schema up to [`SCHEMA_VERSION`]. What is at `path` is checked first
+    /// (nothing is written into a file that is not a store): see the module `open`.
     pub fn open(path: &Path) -> Result<Self, StoreError> {
         let open_err = |message: String| StoreError::Open {
             path: path.to_path_buf(),
             message,
         };
-        if path.is_dir() {
-            return Err(open_err("it is a folder, expected a file".into()));
-        }
-        if !path.exists() {
-            create_file(path).map_err(|e| open_err(e.to_string()))?;
+        open::check_path_text(path)?;
+        let found = open::inspect(path)?;
+        open::check_writable(path, &found)?;
+        if found == open::Found::Nothing {
+            open::create_file(path)?;
         }
         let conn = Connection::open_with_flags(
             path,
-            OpenFlags::SQLITE_OPEN_READ_WRITE
-                | OpenFlags::SQLITE_OPEN_NO_MUTEX
-                | OpenFlags::SQLITE_OPEN_URI,
+            OpenFlags::SQLITE_OPEN_READ_WRITE | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )
         .map_err(|e| open_err(e.to_string()))?;
         let mut store = Self {
             conn,
             path: path.to_path_buf(),
+            identity: open::identity(path),
         };
         store.configure().map_err(|e| match e {
             StoreError::Sqlite { source, .. } => open_err(format!(
@@ -143,10 +170,18 @@ impl Store {
         Ok(store)
     }
 
+    /// Whether `path` still names the file this store opened: `false` once it was moved,
+    /// deleted or replaced by another file (a write would then go to a file nobody finds
+    /// at the path).
+    pub fn still_at_path(&self) -> bool {
+        self.identity.is_some() && open::identity(&self.path) == self.identity
+    }
+
     /// Opens the store at `path` as it is, without migrating it: for reading a store
     /// another process writes. The file must exist.
     pub fn open_existing(path: &Path) -> Result<Self, StoreError> {
-        if !path.is_file() {
+        open::check_path_text(path)?;
+        if std::fs::metadata(path).is_err() {
             return Err(StoreError::Open {
                 path: path.to_path_buf(),
                 message: "no such file (a store is made by `cdpr-aan patients add`)".into(),
@@ -160,11 +195,8 @@ impl Store {
         &self.path
     }
 
-    fn sql(&self, source: rusqlite::Error) -> StoreError {
-        StoreError::Sqlite {
-            path: self.path.clone(),
-            source,
-        }
+    pub(crate) fn sql(&self, source: rusqlite::Error) -> StoreError {
+        open::sql_error(&self.path, source)
     }
 
     fn configure(&mut self) -> Result<(), StoreError> {
@@ -196,30 +228,26 @@ impl Store {
     }
 
     fn migrate(&mut self) -> Result<(), StoreError> {
+        let path = self.path.clone();
+        let sql = |e| open::sql_error(&path, e);
         loop {
             let tx = self
                 .conn
                 .transaction_with_behavior(TransactionBehavior::Immediate)
-                .map_err(|e| StoreError::Sqlite {
-                    path: self.path.clone(),
-                    source: e,
-                })?;
+                .map_err(sql)?;
             let version: i64 = tx
                 .query_row("PRAGMA user_version", [], |r| r.get(0))
-                .map_err(|e| StoreError::Sqlite {
-                    path: self.path.clone(),
-                    source: e,
-                })?;
+                .map_err(sql)?;
             if version > SCHEMA_VERSION {
                 return Err(StoreError::NewerSchema {
-                    path: self.path.clone(),
+                    path: path.clone(),
                     found: version,
                     known: SCHEMA_VERSION,
                 });
             }
             if version < 0 {
                 return Err(StoreError::Open {
-                    path: self.path.clone(),
+                    path: path.clone(),
                     message: format!("schema version {version} is not one of cdpr-aan's"),
                 });
             }
@@ -230,10 +258,7 @@ impl Store {
             let step = MIGRATIONS[version as usize];
             tx.execute_batch(&format!("{step}\nPRAGMA user_version = {};", version + 1))
                 .and_then(|()| tx.commit())
-                .map_err(|e| StoreError::Sqlite {
-                    path: self.path.clone(),
-                    source: e,
-                })?;
+                .map_err(sql)?;
         }
     }
 
@@ -255,433 +280,6 @@ impl Store {
                 self.path.display(),
                 rows.join("; ")
             )))
-        }
-    }
-
-    /// Adds a patient.
-    pub fn add_patient(&mut self, id: &str, note: &str) -> Result<(), StoreError> {
-        check_patient_id(id)?;
-        check_text("the note", note)?;
-        let now = utc_now_rfc3339();
-        let path = self.path.clone();
-        let sql = |e| StoreError::Sqlite {
-            path: path.clone(),
-            source: e,
-        };
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(sql)?;
-        let exists: bool = tx
-            .query_row("SELECT 1 FROM patients WHERE id = ?1", [id], |_| Ok(()))
-            .optional()
-            .map_err(sql)?
-            .is_some();
-        if exists {
-            return Err(StoreError::PatientExists(id.into()));
-        }
-        tx.execute(
-            "INSERT INTO patients (id, note, created_at) VALUES (?1, ?2, ?3)",
-            params![id, note, now],
-        )
-        .map_err(sql)?;
-        tx.commit().map_err(sql)
-    }
-
-    /// Every patient, by ID.
-    pub fn patients(&self) -> Result<Vec<Patient>, StoreError> {
-        self.query_patients(None)
-    }
-
-    /// One patient.
-    pub fn patient(&self, id: &str) -> Result<Patient, StoreError> {
-        check_patient_id(id)?;
-        self.query_patients(Some(id))?
-            .pop()
-            .ok_or_else(|| StoreError::NoPatient(id.into()))
-    }
-
-    fn query_patients(&self, id: Option<&str>) -> Result<Vec<Patient>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT p.id, p.note, p.created_at, COUNT(s.id), MAX(s.date)
-                 FROM patients p LEFT JOIN sessions s ON s.patient = p.id
-                 WHERE ?1 IS NULL OR p.id = ?1
-                 GROUP BY p.id ORDER BY p.id",
-            )
-            .map_err(|e| self.sql(e))?;
-        stmt.query_map([id], |r| {
-            Ok(Patient {
-                id: r.get(0)?,
-                note: r.get(1)?,
-                created_at: r.get(2)?,
-                sessions: r.get(3)?,
-                last_date: r.get(4)?,
-            })
-        })
-        .and_then(|rows| rows.collect())
-        .map_err(|e| self.sql(e))
-    }
-
-    /// Deletes the patient and every row of theirs (sessions, cycles, limits), then
-    /// reclaims the space (`VACUUM`) and empties the write-ahead log, so no byte of theirs
-    /// stays in the file.
-    pub fn delete_patient(&mut self, id: &str) -> Result<Deleted, StoreError> {
-        check_patient_id(id)?;
-        let path = self.path.clone();
-        let sql = |e| StoreError::Sqlite {
-            path: path.clone(),
-            source: e,
-        };
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(sql)?;
-        let exists = tx
-            .query_row("SELECT 1 FROM patients WHERE id = ?1", [id], |_| Ok(()))
-            .optional()
-            .map_err(sql)?
-            .is_some();
-        if !exists {
-            return Err(StoreError::NoPatient(id.into()));
-        }
-        let cycles = tx
-            .execute(
-                "DELETE FROM cycles WHERE session IN (SELECT id FROM sessions WHERE patient = ?1)",
-                [id],
-            )
-            .map_err(sql)? as u64;
-        let sessions = tx
-            .execute("DELETE FROM sessions WHERE patient = ?1", [id])
-            .map_err(sql)? as u64;
-        let limits = tx
-            .execute("DELETE FROM limits WHERE patient = ?1", [id])
-            .map_err(sql)? as u64;
-        tx.execute("DELETE FROM patients WHERE id = ?1", [id])
-            .map_err(sql)?;
-        tx.commit().map_err(sql)?;
-        self.conn
-            .execute_batch("VACUUM; PRAGMA wal_checkpoint(TRUNCATE);")
-            .map_err(|e| self.sql(e))?;
-        Ok(Deleted {
-            sessions,
-            cycles,
-            limits,
-        })
-    }
-
-    /// Sets the patient's limits (a new record; the history is kept). `set_by` is free
-    /// text saying who (a role or initials).
-    pub fn set_limits(
-        &mut self,
-        id: &str,
-        limits: &Limits,
-        set_by: &str,
-    ) -> Result<(), StoreError> {
-        check_patient_id(id)?;
-        check_text("--by", set_by)?;
-        if set_by.trim().is_empty() {
-            return Err(StoreError::Invalid(
-                "--by is empty: say who sets the limits (a role or initials)".into(),
-            ));
-        }
-        for (name, v) in [
-            ("gait period", limits.gait_period_s),
-            ("dead-zone width", limits.dead_zone_width_m),
-            ("assistance cap", limits.assistance_cap_n),
-        ] {
-            if let Some(v) = v
-                && !(v.is_finite() && v > 0.0)
-            {
-                return Err(StoreError::Invalid(format!(
-                    "the {name} limit {v} is invalid: expected a positive number"
-                )));
-            }
-        }
-        let now = utc_now_rfc3339();
-        let path = self.path.clone();
-        let sql = |e| StoreError::Sqlite {
-            path: path.clone(),
-            source: e,
-        };
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(sql)?;
-        let exists = tx
-            .query_row("SELECT 1 FROM patients WHERE id = ?1", [id], |_| Ok(()))
-            .optional()
-            .map_err(sql)?
-            .is_some();
-        if !exists {
-            return Err(StoreError::NoPatient(id.into()));
-        }
-        tx.execute(
-            "INSERT INTO limits (patient, set_at, set_by, gait_period_s, dead_zone_width_m, assistance_cap_n)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-            params![
-                id,
-                now,
-                set_by,
-                limits.gait_period_s,
-                limits.dead_zone_width_m,
-                limits.assistance_cap_n
-            ],
-        )
-        .map_err(sql)?;
-        tx.commit().map_err(sql)
-    }
-
-    /// Every limits record of the patient, oldest first.
-    pub fn limits_history(&self, id: &str) -> Result<Vec<LimitsRecord>, StoreError> {
-        self.patient(id)?;
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT gait_period_s, dead_zone_width_m, assistance_cap_n, set_by, set_at
-                 FROM limits WHERE patient = ?1 ORDER BY id",
-            )
-            .map_err(|e| self.sql(e))?;
-        stmt.query_map([id], |r| {
-            Ok(LimitsRecord {
-                limits: Limits {
-                    gait_period_s: r.get(0)?,
-                    dead_zone_width_m: r.get(1)?,
-                    assistance_cap_n: r.get(2)?,
-                },
-                set_by: r.get(3)?,
-                set_at: r.get(4)?,
-            })
-        })
-        .and_then(|rows| rows.collect())
-        .map_err(|e| self.sql(e))
-    }
-
-    /// The patient's limits in force (the last record), if any.
-    pub fn limits(&self, id: &str) -> Result<Option<LimitsRecord>, StoreError> {
-        Ok(self.limits_history(id)?.pop())
-    }
-
-    /// Records a session and its cycles in one transaction: a kill leaves either no trace
-    /// of it or all of it. Returns its row ID.
-    pub fn record_session(&mut self, s: &NewSession) -> Result<i64, StoreError> {
-        check_patient_id(&s.patient)?;
-        Date::parse(&s.date)?;
-        let path = self.path.clone();
-        let sql = |e| StoreError::Sqlite {
-            path: path.clone(),
-            source: e,
-        };
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(sql)?;
-        let exists = tx
-            .query_row("SELECT 1 FROM patients WHERE id = ?1", [&s.patient], |_| {
-                Ok(())
-            })
-            .optional()
-            .map_err(sql)?
-            .is_some();
-        if !exists {
-            return Err(StoreError::NoPatient(s.patient.clone()));
-        }
-        tx.execute(
-            "INSERT INTO sessions (patient, date, recorded_at, source, scenario_name,
-                 scenario_toml, robot_toml, law, cables, neurons, complete, trips, trip,
-                 cycles_to_converge, final_weights, weights_norm, folder, summary_json, limits_json)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19)",
-            params![
-                s.patient,
-                s.date,
-                s.recorded_at,
-                s.source,
-                s.scenario_name,
-                s.scenario_toml,
-                s.robot_toml,
-                s.law,
-                s.cables,
-                s.neurons,
-                s.complete,
-                s.trips,
-                s.trip,
-                s.cycles_to_converge,
-                s.final_weights,
-                s.weights_norm,
-                s.folder,
-                s.summary_json,
-                s.limits_json
-            ],
-        )
-        .map_err(sql)?;
-        let id = tx.last_insert_rowid();
-        {
-            let mut stmt = tx
-                .prepare(
-                    "INSERT INTO cycles (session, cycle, samples, duration_s, effort_n_s,
-                         weight_support_n_s, assistance_n_s, nn_effort_n_s,
-                         rms_position_error_m, max_position_error_m, metrics_json, dead_zone_s)
-                     VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
-                )
-                .map_err(sql)?;
-            for c in &s.cycles {
-                stmt.execute(params![
-                    id,
-                    c.cycle,
-                    c.samples,
-                    c.duration_s,
-                    c.effort_n_s,
-                    c.weight_support_n_s,
-                    c.assistance_n_s,
-                    c.nn_effort_n_s,
-                    c.rms_position_error_m,
-                    c.max_position_error_m,
-                    c.metrics_json,
-                    c.dead_zone_s
-                ])
-                .map_err(sql)?;
-            }
-        }
-        tx.commit().map_err(sql)?;
-        Ok(id)
-    }
-
-    /// The patient's sessions, by date then order of recording.
-    pub fn sessions(&self, id: &str) -> Result<Vec<Session>, StoreError> {
-        self.patient(id)?;
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT s.id, patient, date, recorded_at, source, scenario_name, scenario_toml,
-                        robot_toml, law, cables, neurons, complete, trips, trip,
-                        cycles_to_converge, final_weights, weights_norm, folder, summary_json,
-                        limits_json, (SELECT COUNT(*) FROM cycles c WHERE c.session = s.id)
-                 FROM sessions s WHERE patient = ?1 ORDER BY date, s.id",
-            )
-            .map_err(|e| self.sql(e))?;
-        stmt.query_map([id], |r| {
-            Ok(Session {
-                id: r.get(0)?,
-                data: NewSession {
-                    patient: r.get(1)?,
-                    date: r.get(2)?,
-                    recorded_at: r.get(3)?,
-                    source: r.get(4)?,
-                    scenario_name: r.get(5)?,
-                    scenario_toml: r.get(6)?,
-                    robot_toml: r.get(7)?,
-                    law: r.get(8)?,
-                    cables: r.get(9)?,
-                    neurons: r.get(10)?,
-                    complete: r.get(11)?,
-                    trips: r.get(12)?,
-                    trip: r.get(13)?,
-                    cycles_to_converge: r.get(14)?,
-                    final_weights: r.get(15)?,
-                    weights_norm: r.get(16)?,
-                    folder: r.get(17)?,
-                    summary_json: r.get(18)?,
-                    limits_json: r.get(19)?,
-                    cycles: Vec::new(),
-                },
-                cycle_count: r.get(20)?,
-            })
-        })
-        .and_then(|rows| rows.collect())
-        .map_err(|e| self.sql(e))
-    }
-
-    /// The patient's last completed session (by date, then order of recording), if any.
-    pub fn last_completed_session(&self, id: &str) -> Result<Option<Session>, StoreError> {
-        Ok(self
-            .sessions(id)?
-            .into_iter()
-            .rev()
-            .find(|s| s.data.complete))
-    }
-
-    /// The cycles of session `session`, in order.
-    pub fn cycles(&self, session: i64) -> Result<Vec<CycleRecord>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT cycle, samples, duration_s, effort_n_s, weight_support_n_s,
-                        assistance_n_s, nn_effort_n_s, rms_position_error_m,
-                        max_position_error_m, dead_zone_s, metrics_json
-                 FROM cycles WHERE session = ?1 ORDER BY cycle",
-            )
-            .map_err(|e| self.sql(e))?;
-        stmt.query_map([session], |r| {
-            Ok(CycleRecord {
-                cycle: r.get(0)?,
-                samples: r.get(1)?,
-                duration_s: r.get(2)?,
-                effort_n_s: r.get(3)?,
-                weight_support_n_s: r.get(4)?,
-                assistance_n_s: r.get(5)?,
-                nn_effort_n_s: r.get(6)?,
-                rms_position_error_m: r.get(7)?,
-                max_position_error_m: r.get(8)?,
-                dead_zone_s: r.get(9)?,
-                metrics_json: r.get(10)?,
-            })
-        })
-        .and_then(|rows| rows.collect())
-        .map_err(|e| self.sql(e))
-    }
-
-    /// How many rows of each table mention the patient (0 everywhere after a delete).
-    pub fn rows_of(&self, id: &str) -> Result<u64, StoreError> {
-        self.conn
-            .query_row(
-                "SELECT (SELECT COUNT(*) FROM patients WHERE id = ?1)
-                      + (SELECT COUNT(*) FROM sessions WHERE patient = ?1)
-                      + (SELECT COUNT(*) FROM cycles WHERE session IN
-                            (SELECT id FROM sessions WHERE patient = ?1))
-                      + (SELECT COUNT(*) FROM limits WHERE patient = ?1)",
-                [id],
-                |r| r.get(0),
-            )
-            .map_err(|e| self.sql(e))
-    }
-}
-
-/// Creates the store's folder (0700, if missing) and an empty file with mode 0600.
-fn create_file(path: &Path) -> std::io::Result<()> {
-    use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt};
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
-        && !dir.exists()
-    {
-        std::fs::DirBuilder::new()
-            .recursive(true)
-            .mode(0o700)
-            .create(dir)?;
-    }
-    match std::fs::OpenOptions::new()
-        .write(true)
-        .create_new(true)
-        .mode(0o600)
-        .open(path)
-    {
-        Ok(_) => Ok(()),
-        // another process made it first
-        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => Ok(()),
-        Err(e) => Err(e),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn patient_ids_are_short_codes() {
-        for ok in ["P01", "a", "site-3_017", "X".repeat(32).as_str()] {
-            assert!(check_patient_id(ok).is_ok(), "{ok}");
-        }
-        for bad in ["", "Jane Doe", "é1", "-x", "_x", "a/b", &"X".repeat(33)] {
-            assert!(check_patient_id(bad).is_err(), "{bad}");
         }
     }
 }

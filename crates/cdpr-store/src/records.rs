@@ -1,7 +1,7 @@
 //! What the store holds, as Rust values: patients, limits, sessions, cycles, and the
 //! checks of what a user may name them.
 
-use crate::{MAX_PATIENT_ID, MAX_TEXT, StoreError};
+use crate::{MAX_TEXT, StoreError};
 
 /// A patient: a pseudonymous code, a note, when added, and their sessions so far.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +33,73 @@ impl Limits {
     /// Whether no limit is set.
     pub fn is_empty(&self) -> bool {
         self == &Self::default()
+    }
+
+    /// The value of one limit.
+    pub fn get(&self, name: LimitName) -> Option<f64> {
+        match name {
+            LimitName::GaitPeriod => self.gait_period_s,
+            LimitName::DeadZoneWidth => self.dead_zone_width_m,
+            LimitName::AssistanceCap => self.assistance_cap_n,
+        }
+    }
+
+    /// The limit's slot.
+    pub fn slot(&mut self, name: LimitName) -> &mut Option<f64> {
+        match name {
+            LimitName::GaitPeriod => &mut self.gait_period_s,
+            LimitName::DeadZoneWidth => &mut self.dead_zone_width_m,
+            LimitName::AssistanceCap => &mut self.assistance_cap_n,
+        }
+    }
+
+    /// `self` with every limit `update` sets replaced and every one in `unset` removed; the
+    /// others kept.
+    pub fn merged(&self, update: &Limits, unset: &[LimitName]) -> Limits {
+        let mut out = self.clone();
+        for name in LimitName::ALL {
+            if let Some(v) = update.get(name) {
+                *out.slot(name) = Some(v);
+            }
+            if unset.contains(&name) {
+                *out.slot(name) = None;
+            }
+        }
+        out
+    }
+}
+
+/// One of the therapist's limits, as `--unset` names it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LimitName {
+    /// `gait-period`.
+    GaitPeriod,
+    /// `dead-zone-width`.
+    DeadZoneWidth,
+    /// `assistance-cap`.
+    AssistanceCap,
+}
+
+impl LimitName {
+    /// Every limit.
+    pub const ALL: [LimitName; 3] = [
+        LimitName::GaitPeriod,
+        LimitName::DeadZoneWidth,
+        LimitName::AssistanceCap,
+    ];
+
+    /// Its name on the command line (`--unset NAME`, the flag `--NAME`).
+    pub fn name(self) -> &'static str {
+        match self {
+            LimitName::GaitPeriod => "gait-period",
+            LimitName::DeadZoneWidth => "dead-zone-width",
+            LimitName::AssistanceCap => "assistance-cap",
+        }
+    }
+
+    /// The limit of a name.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|l| l.name() == name)
     }
 }
 
@@ -124,6 +191,9 @@ pub struct NewSession {
 pub struct Session {
     /// Row ID.
     pub id: i64,
+    /// Its number among the patient's sessions (1 for their first recorded, then in order
+    /// of recording).
+    pub number: u32,
     /// Everything recorded (with `cycles` empty).
     pub data: NewSession,
     /// Cycles recorded.
@@ -139,33 +209,10 @@ pub struct Deleted {
     pub cycles: u64,
     /// Limits records.
     pub limits: u64,
-}
-
-/// Checks a patient ID: 1 to [`MAX_PATIENT_ID`] letters, digits, `-` or `_`, starting with
-/// a letter or digit.
-pub fn check_patient_id(id: &str) -> Result<(), StoreError> {
-    let bad = |why| StoreError::BadPatientId {
-        id: id.chars().take(40).collect(),
-        why,
-    };
-    if id.is_empty() {
-        return Err(bad("it is empty"));
-    }
-    if id.chars().count() > MAX_PATIENT_ID {
-        return Err(bad("it is longer than 32 characters"));
-    }
-    if !id
-        .chars()
-        .all(|c| c.is_ascii_alphanumeric() || c == '-' || c == '_')
-    {
-        return Err(bad(
-            "it holds a character other than a letter, digit, '-' or '_'",
-        ));
-    }
-    if !id.starts_with(|c: char| c.is_ascii_alphanumeric()) {
-        return Err(bad("it must start with a letter or digit"));
-    }
-    Ok(())
+    /// Whether the space was reclaimed: the write-ahead log emptied into the file, the file
+    /// rebuilt (`VACUUM`), and the ID found in neither. `false` when another connection
+    /// kept the log from being emptied: the rows are gone, but their bytes may remain.
+    pub reclaimed: bool,
 }
 
 pub(crate) fn check_text(what: &str, text: &str) -> Result<(), StoreError> {

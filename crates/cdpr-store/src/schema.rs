@@ -6,6 +6,10 @@ use std::time::Duration;
 /// The schema version this build writes (the number of [`MIGRATIONS`]).
 pub const SCHEMA_VERSION: i64 = MIGRATIONS.len() as i64;
 
+/// `PRAGMA application_id` of a cdpr-aan store (set by schema version 3): the bytes
+/// `cdpr` (0x63647072). An existing SQLite file with another one is not opened.
+pub const APPLICATION_ID: i32 = 0x6364_7072;
+
 /// How long a statement waits for another process's lock before it fails.
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -73,4 +77,10 @@ pub const MIGRATIONS: &[&str] = &[
     CREATE INDEX limits_by_patient ON limits(patient, id);
     ALTER TABLE sessions ADD COLUMN limits_json TEXT;
     ALTER TABLE cycles ADD COLUMN dead_zone_s REAL;",
+    // version 3: the file says it is a cdpr-aan store; each session's number among its
+    // patient's (in order of recording)
+    "PRAGMA application_id = 1667526770;
+    ALTER TABLE sessions ADD COLUMN number INTEGER;
+    UPDATE sessions SET number =
+        (SELECT COUNT(*) FROM sessions t WHERE t.patient = sessions.patient AND t.id <= sessions.id);",
 ];

@@ -3,7 +3,9 @@
 //! reader and a writer work at once, a deleted patient leaves no row and no byte.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use cdpr_store::{CycleRecord, Limits, MIGRATIONS, NewSession, SCHEMA_VERSION, Store};
+use cdpr_store::{
+    CycleRecord, Date, LimitName, Limits, MIGRATIONS, NewSession, SCHEMA_VERSION, Store,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -92,6 +94,14 @@ fn a_store_of_schema_version_1_is_migrated_keeping_its_rows() {
     assert_eq!(s.len(), 1);
     assert_eq!(s[0].data.weights_norm, 0.5);
     assert_eq!(s[0].data.limits_json, None);
+    // version 3: numbered among the patient's sessions, and the file says it is ours
+    assert_eq!(s[0].number, 1);
+    let c = rusqlite::Connection::open(&path).unwrap();
+    let app: i32 = c
+        .query_row("PRAGMA application_id", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(app, cdpr_store::APPLICATION_ID);
+    drop(c);
     let c = store.cycles(s[0].id).unwrap();
     assert_eq!((c.len(), c[0].dead_zone_s), (1, None));
     // what version 2 added works on the migrated file
@@ -99,7 +109,7 @@ fn a_store_of_schema_version_1_is_migrated_keeping_its_rows() {
         gait_period_s: Some(4.0),
         ..Default::default()
     };
-    store.set_limits("P01", &l, "PT AB").unwrap();
+    store.set_limits("P01", &l, &[], "PT AB").unwrap();
     assert_eq!(store.limits("P01").unwrap().unwrap().limits, l);
     store.integrity_check().unwrap();
 }
@@ -165,14 +175,17 @@ fn deleting_a_patient_leaves_no_row_and_no_byte_of_theirs() {
         }
     }
     store
-        .set_limits("GONE42", &Limits::default(), "PT AB")
+        .set_limits("GONE42", &Limits::default(), &[], "PT AB")
         .unwrap();
     assert!(
         file_contains(&path, b"GONE42")
             || file_contains(&path.with_extension("sqlite-wal"), b"GONE42")
     );
     let d = store.delete_patient("GONE42").unwrap();
-    assert_eq!((d.sessions, d.cycles, d.limits), (2, 6, 1));
+    assert_eq!(
+        (d.sessions, d.cycles, d.limits, d.reclaimed),
+        (2, 6, 1, true)
+    );
     assert_eq!(store.rows_of("GONE42").unwrap(), 0);
     assert!(matches!(
         store.patient("GONE42"),
@@ -214,6 +227,7 @@ fn writer_child() {
                         gait_period_s: Some(3.0 + (k % 5) as f64),
                         ..Default::default()
                     },
+                    &[],
                     "t",
                 )
                 .unwrap();
@@ -316,12 +330,230 @@ fn bad_input_is_refused_with_a_sentence() {
         assistance_cap_n: Some(f64::NAN),
         ..Default::default()
     };
-    assert!(store.set_limits("P01", &bad, "PT").is_err());
-    assert!(store.set_limits("P01", &Limits::default(), " ").is_err());
+    assert!(store.set_limits("P01", &bad, &[], "PT").is_err());
+    assert!(
+        store
+            .set_limits("P01", &Limits::default(), &[], " ")
+            .is_err()
+    );
     assert!(
         Store::open(&dir)
             .unwrap_err()
             .to_string()
             .contains("is a folder")
+    );
+}
+
+/// Issue 33: a store is a file of ours. URIs, `:memory:`, a FIFO, a device, a text file and
+/// another program's SQLite file are refused with a sentence, and nothing is written to
+/// them (the foreign file's bytes are unchanged).
+#[test]
+fn only_a_file_of_ours_is_opened_and_nothing_is_written_to_another() {
+    let dir = scratch("ours");
+    for (path, says) in [
+        (":memory:", "in-memory database"),
+        ("file:x.sqlite?mode=memory", "SQLite URI"),
+        ("FILE:/tmp/x.sqlite", "SQLite URI"),
+        ("/dev/null", "a device"),
+        ("", "the path is empty"),
+    ] {
+        let e = Store::open(Path::new(path)).unwrap_err().to_string();
+        assert!(e.contains(says), "{path}: {e}");
+    }
+    let fifo = dir.join("fifo");
+    nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::S_IRWXU).unwrap();
+    let e = Store::open(&fifo).unwrap_err().to_string();
+    assert!(e.contains("FIFO"), "{e}");
+    let e = Store::open_existing(&fifo).unwrap_err().to_string();
+    assert!(e.contains("FIFO"), "{e}");
+    // a browser's history, say
+    let history = dir.join("places.sqlite");
+    {
+        let c = rusqlite::Connection::open(&history).unwrap();
+        c.execute_batch(
+            "CREATE TABLE moz_places (id INTEGER PRIMARY KEY, url TEXT);
+             INSERT INTO moz_places (url) VALUES ('https://example.org');",
+        )
+        .unwrap();
+    }
+    let before = std::fs::read(&history).unwrap();
+    let e = Store::open(&history).unwrap_err().to_string();
+    assert!(
+        e.contains("a SQLite file of another program") && e.contains("moz_places"),
+        "{e}"
+    );
+    assert_eq!(
+        std::fs::read(&history).unwrap(),
+        before,
+        "the file was written"
+    );
+    assert!(!dir.join("places.sqlite-wal").exists());
+    // another program's file with an application_id, even with tables named like ours
+    let other = dir.join("other.sqlite");
+    {
+        let c = rusqlite::Connection::open(&other).unwrap();
+        c.execute_batch("PRAGMA application_id = 42; CREATE TABLE patients (id TEXT);")
+            .unwrap();
+    }
+    let e = Store::open(&other).unwrap_err().to_string();
+    assert!(e.contains("application_id 0x2a"), "{e}");
+    let junk = dir.join("junk.sqlite");
+    std::fs::write(&junk, b"not a database ".repeat(20)).unwrap();
+    let e = Store::open(&junk).unwrap_err().to_string();
+    assert!(e.contains("is not a SQLite file"), "{e}");
+    // an empty file and an empty SQLite file become stores
+    std::fs::write(dir.join("empty.sqlite"), b"").unwrap();
+    Store::open(&dir.join("empty.sqlite")).unwrap();
+    drop(rusqlite::Connection::open(dir.join("blank.sqlite")).unwrap());
+    Store::open(&dir.join("blank.sqlite")).unwrap();
+}
+
+/// Issue 33: limits set one at a time are all in force afterwards; one is removed alone.
+#[test]
+fn limits_set_one_at_a_time_keep_the_others() {
+    let dir = scratch("limits-merge");
+    let mut store = Store::open(&dir.join("s.sqlite")).unwrap();
+    store.add_patient("P01", "").unwrap();
+    let cap = Limits {
+        assistance_cap_n: Some(0.5),
+        ..Default::default()
+    };
+    let width = Limits {
+        dead_zone_width_m: Some(0.08),
+        ..Default::default()
+    };
+    store.set_limits("P01", &cap, &[], "PT").unwrap();
+    let now = store.set_limits("P01", &width, &[], "PT").unwrap();
+    let both = Limits {
+        assistance_cap_n: Some(0.5),
+        dead_zone_width_m: Some(0.08),
+        gait_period_s: None,
+    };
+    assert_eq!(now, both);
+    assert_eq!(store.limits("P01").unwrap().unwrap().limits, both);
+    let now = store
+        .set_limits("P01", &Limits::default(), &[LimitName::AssistanceCap], "PT")
+        .unwrap();
+    assert_eq!(now, width);
+    assert_eq!(store.limits_history("P01").unwrap().len(), 3);
+}
+
+/// Issue 33: sessions are numbered per patient; `--resume`'s session is the latest
+/// completed, untripped one dated on or before the new one's date; dates before 2000 or
+/// more than a day ahead are refused.
+#[test]
+fn numbers_resumes_and_dates() {
+    let dir = scratch("numbers");
+    let mut store = Store::open(&dir.join("s.sqlite")).unwrap();
+    for p in ["P01", "P02"] {
+        store.add_patient(p, "").unwrap();
+    }
+    assert_eq!(
+        store
+            .record_session(&session("P01", "2026-01-05", 1))
+            .unwrap()
+            .1,
+        1
+    );
+    assert_eq!(
+        store
+            .record_session(&session("P01", "2026-01-07", 1))
+            .unwrap()
+            .1,
+        2
+    );
+    // the other patient's first session is their session 1, not 3
+    assert_eq!(
+        store
+            .record_session(&session("P02", "2026-01-07", 1))
+            .unwrap()
+            .1,
+        1
+    );
+    let mut tripped = session("P01", "2026-01-09", 1);
+    tripped.trips = 1;
+    tripped.trip = Some("tripped at 1.2 s: cable 2 lost".into());
+    store.record_session(&tripped).unwrap();
+    let numbers: Vec<u32> = store
+        .sessions("P01")
+        .unwrap()
+        .iter()
+        .map(|s| s.number)
+        .collect();
+    assert_eq!(numbers, [1, 2, 3]);
+    let date = |d: &str| Date::parse(d).unwrap();
+    let from = |d: &str| {
+        store
+            .resume_from("P01", date(d))
+            .unwrap()
+            .map(|s| s.data.date)
+    };
+    // the tripped session is skipped; a backdated session resumes from an earlier one
+    assert_eq!(from("2026-01-10").as_deref(), Some("2026-01-07"));
+    assert_eq!(from("2026-01-06").as_deref(), Some("2026-01-05"));
+    assert_eq!(from("2026-01-04"), None);
+    let e = store
+        .record_session(&session("P01", "1999-12-31", 1))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("before 2000-01-01"), "{e}");
+    let today = Date::parse("2026-03-02").unwrap();
+    let e = date("2062-03-02")
+        .check_session(today)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("in the future"), "{e}");
+    date("2026-03-03").check_session(today).unwrap();
+}
+
+/// Issue 33: a delete while another connection reads does not claim the space reclaimed
+/// (the reader keeps the log from being emptied and the ID stays in the file); once the
+/// reader is gone, deleting again reclaims it.
+#[test]
+fn a_delete_beside_a_reader_says_the_space_is_not_reclaimed() {
+    let dir = scratch("delete-reader");
+    let path = dir.join("s.sqlite");
+    let mut store = Store::open(&path).unwrap();
+    for p in ["KEEP01", "GONE42"] {
+        store.add_patient(p, "").unwrap();
+        store.record_session(&session(p, "2026-01-05", 2)).unwrap();
+    }
+    let reader = rusqlite::Connection::open(&path).unwrap();
+    reader.execute_batch("BEGIN").unwrap();
+    let n: i64 = reader
+        .query_row("SELECT COUNT(*) FROM sessions", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 2);
+    let d = store.delete_patient("GONE42").unwrap();
+    assert_eq!((d.sessions, d.reclaimed), (1, false));
+    assert_eq!(store.rows_of("GONE42").unwrap(), 0);
+    reader.execute_batch("COMMIT").unwrap();
+    drop(reader);
+    let d = store.delete_patient("GONE42").unwrap();
+    assert_eq!((d.sessions, d.reclaimed), (0, true));
+    drop(store);
+    for f in [path.clone(), path.with_extension("sqlite-wal")] {
+        assert!(!file_contains(&f, b"GONE42"), "{}", f.display());
+    }
+    let mut store = Store::open(&path).unwrap();
+    assert!(matches!(
+        store.delete_patient("GONE42"),
+        Err(cdpr_store::StoreError::NoPatient(_))
+    ));
+}
+
+/// Issue 33: a store moved or replaced while open is noticed.
+#[test]
+fn a_store_moved_while_open_is_noticed() {
+    let dir = scratch("moved");
+    let path = dir.join("s.sqlite");
+    let store = Store::open(&path).unwrap();
+    assert!(store.still_at_path());
+    std::fs::rename(&path, dir.join("elsewhere.sqlite")).unwrap();
+    assert!(!store.still_at_path());
+    drop(Store::open(&path).unwrap());
+    assert!(
+        !store.still_at_path(),
+        "another file at the path is not the one opened"
     );
 }

@@ -32,6 +32,8 @@ pub struct CalibrateArgs {
 
 /// `cdpr-aan calibrate SESSION --out DIR`.
 pub fn run(args: CalibrateArgs) -> Result<()> {
+    // the output is never the session it reads, nor inside it; checked before any work
+    crate::output::check_target(&args.out)?;
     let csv = if args.session.is_dir() {
         args.session.join("sensors.csv")
     } else {
@@ -43,6 +45,7 @@ pub fn run(args: CalibrateArgs) -> Result<()> {
             args.session.display()
         );
     }
+    crate::output::check_not_inside(&args.out, &args.session, "the session calibrate reads")?;
     let robot_path = match &args.robot {
         Some(p) => p.clone(),
         None => {

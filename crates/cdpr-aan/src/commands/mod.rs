@@ -4,6 +4,7 @@ pub mod benchmark;
 pub mod calibrate;
 pub mod db;
 pub mod design;
+pub mod export;
 pub mod hardware;
 pub mod key;
 pub mod model;
@@ -11,6 +12,7 @@ pub mod patients;
 pub mod progress;
 pub mod safety;
 pub mod scenario;
+pub mod session;
 pub mod sim;
 pub mod study;
 

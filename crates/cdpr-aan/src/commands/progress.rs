@@ -56,6 +56,9 @@ pub struct ProgressRow {
     pub trips: u32,
     /// `|W|_F` at the end.
     pub weights_norm: f64,
+    /// The dead zone's width (m) the session's time in the dead zone and convergence were
+    /// measured with (the patient's, when set: its summary's `convergence.tunnel_m`).
+    pub dead_zone_m: f64,
 }
 
 fn opt<T: std::fmt::Debug>(v: Option<T>) -> String {
@@ -93,6 +96,10 @@ impl ProgressRow {
             cycles_to_converge: s.data.cycles_to_converge,
             trips: s.data.trips,
             weights_norm: s.data.weights_norm,
+            dead_zone_m: serde_json::from_str::<serde_json::Value>(&s.data.summary_json)
+                .ok()
+                .and_then(|v| v["convergence"]["tunnel_m"].as_f64())
+                .unwrap_or(cdpr_sim::metrics::DEAD_ZONE_M),
         }
     }
 
@@ -332,6 +339,15 @@ pub fn write_report(dir: &Path, who: &str, rows: &[ProgressRow]) -> Result<()> {
         csv.push('\n');
     }
     write_atomic(&dir.join("progress.csv"), csv.as_bytes())?;
+    // the dead zone the sessions were measured with: the patient's width, when set
+    let mut widths: Vec<f64> = rows.iter().map(|r| r.dead_zone_m).collect();
+    widths.sort_by(f64::total_cmp);
+    widths.dedup();
+    let width = match widths.as_slice() {
+        [w] => format!("{} m", cdpr_core::math::Short(*w)),
+        _ => "each session's dead-zone width".to_string(),
+    };
+    let titled = |t: &str| t.replace("0.05 m", &width);
     let mut md = format!(
         "# Progress of patient {who}\n\n{} sessions from {first} to {}. Each measure against the day of its session, with the least-squares trend and the 95% interval of the trend (Student's t, n - 2 degrees of freedom).\n\n| measure | first session | last session | trend per week (95% interval) |\n|---|---|---|---|\n",
         rows.len(),
@@ -350,13 +366,13 @@ pub fn write_report(dir: &Path, who: &str, rows: &[ProgressRow]) -> Result<()> {
         let _ = writeln!(
             md,
             "| {} ({}) | {} | {} | {trend} |",
-            m.title,
+            titled(m.title),
             if m.unit.is_empty() { "share" } else { m.unit },
             fmt(rows.first().and_then(|r| (m.value)(r))),
             fmt(rows.last().and_then(|r| (m.value)(r))),
         );
         chart(
-            &format!("patient {who}: {}", m.title),
+            &format!("patient {who}: {}", titled(m.title)),
             first,
             "sessions",
             &points,
@@ -366,9 +382,9 @@ pub fn write_report(dir: &Path, who: &str, rows: &[ProgressRow]) -> Result<()> {
     }
     md.push('\n');
     for m in &MEASURES {
-        let _ = writeln!(md, "![{}]({}.png)\n", m.title, m.stem);
+        let _ = writeln!(md, "![{}]({}.png)\n", titled(m.title), m.stem);
     }
-    md.push_str("One row a session in `progress.csv`: the mean over its cycles of the assistance beyond weight support (N s per cycle), the network's share of the effort, the RMS position error, the fraction of the time inside the 0.05 m dead-zone tunnel, the cycles to converge into it and the supervisor trips (docs/sessions.md).\n");
+    md.push_str(&titled("One row a session in `progress.csv`: the mean over its cycles of the assistance beyond weight support (N s per cycle), the network's share of the effort, the RMS position error, the fraction of the time inside the 0.05 m dead-zone tunnel (the patient's dead-zone width when their therapist set one), the cycles to converge into it and the supervisor trips (docs/sessions.md).\n"));
     write_atomic(&dir.join("progress.md"), md.as_bytes())
 }
 

@@ -87,6 +87,21 @@ pub fn simulate_one(
     bar: ProgressBar,
     live: Option<&Live>,
 ) -> Result<(RunSummary, Recorder)> {
+    simulate_marked(scenario, dir, options, record, bar, live, None)
+}
+
+/// [`simulate_one`], with `mark` (a patient's session: [`crate::output::SESSION_MARK`]'s
+/// text) written into the folder before it is published, so the folder says it is
+/// recorded and no command replaces it.
+pub fn simulate_marked(
+    scenario: &Scenario,
+    dir: &Path,
+    options: &RunOptions,
+    record: &RecordOptions,
+    bar: ProgressBar,
+    live: Option<&Live>,
+    mark: Option<&str>,
+) -> Result<(RunSummary, Recorder)> {
     // every check before any file is touched, and the initial weights resolved once
     let context = || format!("scenario `{}`", scenario.name);
     cdpr_sim::run::preflight(scenario).with_context(context)?;
@@ -107,6 +122,12 @@ pub fn simulate_one(
         return Err(folder.unchanged());
     }
     let (summary, rec) = result?;
+    if let Some(mark) = mark {
+        write_atomic(
+            &folder.path().join(crate::output::SESSION_MARK),
+            mark.as_bytes(),
+        )?;
+    }
     folder.publish()?;
     if !summary.complete {
         bail!(
@@ -159,6 +180,12 @@ fn simulate_into(
         None => run_resolved(&resolved, options.cycles, &mut rec),
     }
     .with_context(context)?;
+    let mut summary = summary;
+    if record.dead_zone_m != cdpr_sim::metrics::DEAD_ZONE_M {
+        // a patient's dead zone: convergence into their tunnel
+        summary.convergence =
+            cdpr_sim::metrics::Convergence::within(&summary.cycles, record.dead_zone_m);
+    }
     if let Some(live) = live {
         live.finish(&serde_json::to_value(&summary)?);
     }
@@ -260,6 +287,7 @@ pub fn simulate(args: SimulateArgs) -> Result<()> {
             figures: true,
             every: args.record_every,
             compress: args.compress,
+            dead_zone_m: cdpr_sim::metrics::DEAD_ZONE_M,
         }
     };
     if let Some(patient) = &args.patient {
@@ -423,9 +451,14 @@ fn simulate_session(args: &SimulateArgs, patient: &str, record: RecordOptions) -
         );
     }
     cdpr_store::check_patient_id(patient)?;
+    let today = cdpr_store::Date::today();
     let date = match &args.date {
-        Some(d) => cdpr_store::Date::parse(d)?,
-        None => cdpr_store::Date::today(),
+        Some(d) => {
+            let d = cdpr_store::Date::parse(d)?;
+            d.check_session(today)?;
+            d
+        }
+        None => today,
     };
     // every check before any file is touched: the store, the patient, the limits, --resume
     let mut store = args.db.open_existing()?;
@@ -433,7 +466,7 @@ fn simulate_session(args: &SimulateArgs, patient: &str, record: RecordOptions) -
     if let Some(law) = args.law {
         base.controller.law = law;
     }
-    let prepared = patients::prepare(&store, patient, &base, args.resume)?;
+    let prepared = patients::prepare(&store, patient, &base, args.resume, date)?;
     let s = &prepared.scenario;
     let context = || format!("scenario `{}`", s.name);
     cdpr_sim::run::preflight(s).with_context(context)?;
@@ -442,20 +475,39 @@ fn simulate_session(args: &SimulateArgs, patient: &str, record: RecordOptions) -
         initial_weights: prepared.initial_weights.clone(),
     };
     let options = resolved_weights(s, &options).with_context(context)?;
-    let dir = args
-        .out
-        .clone()
-        .unwrap_or_else(|| crate::output::default_out(&format!("{}-{patient}-{date}", s.name)));
+    let dir = match &args.out {
+        Some(out) => out.clone(),
+        None => default_session_folder(&store, patient, date)?,
+    };
+    crate::output::check_target(&dir)?;
+    if let Some(note) = &prepared.fresh_start {
+        eprintln!("note: {note}");
+    }
     let total = (options.cycles.unwrap_or(s.cycles) as f64 * s.trajectory()?.period()
         / s.simulation.dt)
         .round() as u64;
-    let (summary, rec) = simulate_one(
+    let record = RecordOptions {
+        dead_zone_m: prepared.dead_zone_m,
+        ..record
+    };
+    let mark = serde_json::json!({
+        "tool": "cdpr-aan",
+        "patient": patient,
+        "date": date.to_string(),
+        "store": std::path::absolute(store.path()).unwrap_or_else(|_| store.path().to_path_buf()),
+        "limits_in_force": patients::in_force_json(&prepared.in_force),
+        "resumed_from": prepared.resumed_from.as_ref().map(|(n, d)| serde_json::json!({"session": n, "date": d})),
+        "fresh_start": prepared.fresh_start,
+        "dead_zone_m": prepared.dead_zone_m,
+    });
+    let (summary, rec) = simulate_marked(
         s,
         &dir,
         &options,
         &record,
         progress(total, "simulate"),
         None,
+        Some(&serde_json::to_string_pretty(&mark)?),
     )?;
     let recording = patients::Recording {
         patient,
@@ -464,23 +516,49 @@ fn simulate_session(args: &SimulateArgs, patient: &str, record: RecordOptions) -
         dt: s.simulation.dt,
         dead_zone: Some(&rec.dead_zone_s),
         limits: prepared.limits.as_ref(),
+        in_force: &prepared.in_force,
     };
-    let id = patients::record_folder(&mut store, &recording, &summary, &dir)?;
+    let number = patients::record_folder(&mut store, &recording, &summary, &dir)?;
     print_summary(&summary, &dir);
-    let resumed = prepared
-        .resumed_from
-        .map(|(sid, d)| format!(", resumed from session {sid} of {d}"))
-        .unwrap_or_default();
-    let limits = prepared
-        .limits
-        .as_ref()
-        .map(|l| format!(", limits: {}", patients::describe(l)))
-        .unwrap_or_default();
+    let resumed = match (&prepared.resumed_from, &prepared.fresh_start) {
+        (Some((n, d)), _) => format!(", resumed from session {n} of {d}"),
+        (None, Some(_)) => ", from zero weights (no earlier session to resume)".into(),
+        (None, None) => String::new(),
+    };
+    let limits = if prepared.in_force.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", limits: {}",
+            patients::describe_in_force(&prepared.in_force)
+        )
+    };
     println!(
-        "session {id} of patient {patient} on {date} recorded in {}{resumed}{limits}",
+        "session {number} of patient {patient} on {date} recorded in {}{resumed}{limits}",
         store.path().display()
     );
     Ok(())
+}
+
+/// A patient's default session folder: `results/sessions/<ID>/<date>-<k>`, `k` the first
+/// number from one more than the patient's sessions of that date whose folder is free, so
+/// two sessions of a day never share one.
+fn default_session_folder(
+    store: &cdpr_store::Store,
+    patient: &str,
+    date: cdpr_store::Date,
+) -> Result<PathBuf> {
+    let day = date.to_string();
+    let that_day = store
+        .sessions(patient)?
+        .iter()
+        .filter(|s| s.data.date == day)
+        .count();
+    let base = PathBuf::from("results").join("sessions").join(patient);
+    (that_day + 1..that_day + 10_000)
+        .map(|k| base.join(format!("{day}-{k}")))
+        .find(|p| std::fs::symlink_metadata(p).is_err())
+        .with_context(|| format!("no free session folder in {}", base.display()))
 }
 
 fn print_summary(s: &RunSummary, dir: &Path) {

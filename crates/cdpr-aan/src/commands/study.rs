@@ -148,7 +148,7 @@ fn run_law(
         let s = visit_scenario(law, ability, cycles, &name)?;
         // the first visit starts from zero, every later one from the last one's weights
         let resume = weights.is_some();
-        let prepared = patients::prepare(&store, &patient, &s, resume)?;
+        let prepared = patients::prepare(&store, &patient, &s, resume, date)?;
         if let (Some(w), Some(stored)) = (&weights, &prepared.initial_weights) {
             debug_assert_eq!(w, stored);
         }
@@ -178,6 +178,7 @@ fn run_law(
             dt: s.simulation.dt,
             dead_zone: Some(&rec.dead_zone_s),
             limits: None,
+            in_force: &prepared.in_force,
         };
         patients::record_folder(&mut store, &recording, &summary, &folder)?;
         weights = Some(summary.final_weights.clone());

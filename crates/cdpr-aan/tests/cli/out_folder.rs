@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 
 /// Every command that writes a folder, with a cheap argument list ending in `--out`.
-fn writers(robot: &str) -> Vec<Vec<String>> {
+pub(super) fn writers(robot: &str) -> Vec<Vec<String>> {
     let v = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
     vec![
         v(&[

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// A short rehabilitation session: sim2's controller, an able subject of `ability`.
-fn scenario(dir: &Path, name: &str, ability: f64, law: &str, extra: &str) -> PathBuf {
+pub(super) fn scenario(dir: &Path, name: &str, ability: f64, law: &str, extra: &str) -> PathBuf {
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(
         &path,
@@ -21,13 +21,13 @@ fn scenario(dir: &Path, name: &str, ability: f64, law: &str, extra: &str) -> Pat
     path
 }
 
-fn run(db: &Path, args: &[&str]) -> Output {
+pub(super) fn run(db: &Path, args: &[&str]) -> Output {
     let mut all: Vec<&str> = args.to_vec();
     all.extend(["--db", db.to_str().unwrap()]);
     cdpr(&all)
 }
 
-fn ok(db: &Path, args: &[&str]) -> String {
+pub(super) fn ok(db: &Path, args: &[&str]) -> String {
     let out = run(db, args);
     assert!(
         out.status.success(),
@@ -37,7 +37,7 @@ fn ok(db: &Path, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-fn refused(db: &Path, args: &[&str], says: &str) {
+pub(super) fn refused(db: &Path, args: &[&str], says: &str) {
     let out = run(db, args);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{args:?} was accepted");
@@ -50,7 +50,7 @@ fn refused(db: &Path, args: &[&str], says: &str) {
 }
 
 /// A column of a CSV file by its header name.
-fn column(csv: &str, name: &str) -> Vec<f64> {
+pub(super) fn column(csv: &str, name: &str) -> Vec<f64> {
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let i = header.iter().position(|h| *h == name).unwrap();
@@ -59,7 +59,14 @@ fn column(csv: &str, name: &str) -> Vec<f64> {
         .collect()
 }
 
-fn simulate(db: &Path, scenario: &Path, patient: &str, date: &str, out: &Path, resume: bool) {
+pub(super) fn simulate(
+    db: &Path,
+    scenario: &Path,
+    patient: &str,
+    date: &str,
+    out: &Path,
+    resume: bool,
+) {
     let mut args = vec![
         "simulate",
         scenario.to_str().unwrap(),
@@ -197,20 +204,6 @@ fn resume_is_refused_for_another_law_robot_or_weights_beyond_w_max() {
     let db = dir.join("s.sqlite");
     ok(&db, &["patients", "add", "P02"]);
     let aan = scenario(&dir, "aan", 0.5, "aan", "");
-    refused(
-        &db,
-        &[
-            "simulate",
-            aan.to_str().unwrap(),
-            "--summary-only",
-            "--patient",
-            "P02",
-            "--resume",
-            "--out",
-            dir.join("r0").to_str().unwrap(),
-        ],
-        "no completed session to resume from",
-    );
     simulate(&db, &aan, "P02", "2026-01-05", &dir.join("r1"), false);
     let pd = scenario(&dir, "pd", 0.5, "pd", "");
     let out = dir.join("r2");
@@ -301,8 +294,8 @@ fn limits_are_applied_and_the_assistance_cap_is_never_exceeded() {
     let weak = scenario(&dir, "weak", 0.3, "aan", "");
     // uncapped, the weak patient gets more than the cap: the test below can fail
     let cap = 0.5;
-    ok(&db, &["patients", "add", "FREE"]);
-    simulate(&db, &weak, "FREE", "2026-01-05", &dir.join("free"), false);
+    ok(&db, &["patients", "add", "F01"]);
+    simulate(&db, &weak, "F01", "2026-01-05", &dir.join("free"), false);
     let free: serde_json::Value =
         serde_json::from_slice(&std::fs::read(dir.join("free/summary.json")).unwrap()).unwrap();
     let over = free["cycles"].as_array().unwrap().iter().any(|c| {

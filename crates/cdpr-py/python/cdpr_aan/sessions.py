@@ -26,8 +26,9 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:  # pragma: no cover
     import pandas
 
-#: The newest schema version this module reads (``PRAGMA user_version``).
-SCHEMA_VERSION = 2
+#: The newest schema version this module reads (``PRAGMA user_version``; version 3 added
+#: the file's ``application_id`` and each session's number among its patient's).
+SCHEMA_VERSION = 3
 
 __all__ = ["SCHEMA_VERSION", "connect", "cycles", "default_path", "patients", "sessions"]
 

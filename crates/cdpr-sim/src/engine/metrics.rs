@@ -389,7 +389,8 @@ fn percentile(values: &mut [Real], q: Real) -> Real {
 /// How a run converged (docs/scenarios.md section 6).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct Convergence {
-    /// The tunnel the RMS position error must stay in (m): [`DEAD_ZONE_M`].
+    /// The tunnel the RMS position error must stay in (m): [`DEAD_ZONE_M`], or a patient's
+    /// dead-zone width ([`Convergence::within`]).
     pub tunnel_m: Real,
     /// The first cycle from which every cycle's RMS position error stays inside the tunnel
     /// and none is held ([`CycleMetrics::held`]); `None` when the last cycle is outside it or
@@ -403,12 +404,17 @@ pub struct Convergence {
 impl Convergence {
     /// The convergence of a run from its cycles, in order.
     pub fn of(cycles: &[CycleMetrics]) -> Self {
-        let inside = |c: &CycleMetrics| !c.held && c.rms_position_error_m <= DEAD_ZONE_M;
+        Self::within(cycles, DEAD_ZONE_M)
+    }
+
+    /// The convergence of a run into a tunnel `tunnel_m` wide (a patient's dead zone).
+    pub fn within(cycles: &[CycleMetrics], tunnel_m: Real) -> Self {
+        let inside = |c: &CycleMetrics| !c.held && c.rms_position_error_m <= tunnel_m;
         let from = cycles.iter().rposition(|c| !inside(c)).map_or(0, |i| i + 1);
         let tail = (cycles.len() / 4).max(1).min(cycles.len());
         let last = &cycles[cycles.len() - tail..];
         Self {
-            tunnel_m: DEAD_ZONE_M,
+            tunnel_m,
             cycles_to_converge: cycles.get(from).map(|c| c.cycle),
             asymptotic_rms_position_error_m: (!last.is_empty()).then(|| {
                 last.iter().map(|c| c.rms_position_error_m).sum::<Real>() / last.len() as Real

@@ -108,7 +108,12 @@ pub fn serve(args: ServeArgs) -> Result<i32> {
         Some(id) => {
             cdpr_store::check_patient_id(id)?;
             let store = args.db.open_existing()?;
-            let prepared = crate::commands::patients::prepare(&store, id, &scenario, args.resume)?;
+            let today = cdpr_store::Date::today();
+            let prepared =
+                crate::commands::patients::prepare(&store, id, &scenario, args.resume, today)?;
+            if let Some(note) = &prepared.fresh_start {
+                eprintln!("note: {note}");
+            }
             preflight(&prepared.scenario)
                 .with_context(|| format!("scenario `{}`", prepared.scenario.name))?;
             Some((id.as_str(), store, prepared))
@@ -130,7 +135,19 @@ pub fn serve(args: ServeArgs) -> Result<i32> {
             dt: scenario.simulation.dt,
             dead_zone: None,
             limits: prepared.limits.as_ref(),
+            in_force: &prepared.in_force,
         };
+        if !store.still_at_path() {
+            // the file opened was moved or replaced during the session: writing into it
+            // would put the session where nobody looks, writing into the new one would put
+            // it into another store; neither is recorded
+            eprintln!(
+                "error: the session store {} was moved or replaced during the session, so the session in {} is not recorded for patient {id} (in neither file)",
+                store.path().display(),
+                args.out.display()
+            );
+            return Ok(6);
+        }
         match crate::commands::patients::record_folder(&mut store, &recording, &summary, &args.out)
         {
             Ok(sid) => println!(
