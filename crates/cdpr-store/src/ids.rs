@@ -359,6 +359,8 @@ mod tests {
             assert!(check_id_is_code(bad).is_err(), "{bad}");
         }
         assert_eq!(parts("MariaRossi2"), ["Maria", "Rossi", "2"]);
+        // docs/sessions.md gives the count
+        assert_eq!(COMMON_FIRST_NAMES.len(), 205);
         assert_eq!(parts("Doe-Jane-1975"), ["Doe", "Jane", "1975"]);
     }
 }

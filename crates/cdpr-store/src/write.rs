@@ -305,3 +305,35 @@ impl Store {
         Ok((id, number as u32))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::Store;
+
+    /// A full disk is its own sentence (SQLite's `SQLITE_FULL`, here from a page limit),
+    /// and the write is rolled back.
+    #[test]
+    fn a_full_disk_is_said_so() {
+        let dir = std::env::temp_dir().join(format!("cdpr-store-full-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let mut store = Store::open(&dir.join("s.sqlite")).unwrap_or_else(|e| panic!("{e}"));
+        let pages: i64 = store
+            .conn
+            .query_row("PRAGMA page_count", [], |r| r.get(0))
+            .unwrap_or(0);
+        let _ = store
+            .conn
+            .execute_batch(&format!("PRAGMA max_page_count = {}", pages + 1));
+        let note = "n".repeat(1900);
+        let err = (0..100)
+            .map(|k| store.add_patient(&format!("P{k}"), &note))
+            .find_map(Result::err)
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("is full: nothing was written"),
+            "not a full-disk sentence: {err}"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

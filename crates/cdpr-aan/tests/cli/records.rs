@@ -567,3 +567,57 @@ fn privacy_exports_ids_and_deletion() {
         assert!(!bytes.windows(3).any(|w| w == b"P22"), "{}", f.display());
     }
 }
+
+/// The store renamed while `serve --patient` runs: serve records the session in neither
+/// file, says so and exits 6 (it used to print "recorded" while neither file held it).
+#[test]
+fn serve_does_not_record_into_a_store_moved_during_the_session() {
+    use super::serve::{Plant, loopback_scenario};
+    let dir = scratch("records-serve-moved");
+    let db = dir.join("sessions.sqlite");
+    ok(&db, &["patients", "add", "P-07"]);
+    let plant = Plant::start("sim1", &["--cycles", "1"]);
+    let scenario = loopback_scenario(&dir);
+    let out = dir.join("session");
+    let child = Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args(["serve", scenario.to_str().unwrap(), "--robot", &plant.addr])
+        .args(["--cycles", "1", "--patient", "P-07", "--db"])
+        .arg(&db)
+        .arg("--out")
+        .arg(&out)
+        .stdin(std::process::Stdio::null())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // the session has begun once its staging folder exists (the store is open by then)
+    let mut begun = false;
+    for _ in 0..3000 {
+        begun = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .any(|e| e.file_name().to_string_lossy().starts_with(".session.tmp-"));
+        if begun {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert!(begun, "serve never began its session");
+    let moved = dir.join("moved.sqlite");
+    std::fs::rename(&db, &moved).unwrap();
+    let o = child.wait_with_output().unwrap();
+    plant.finish();
+    let err = String::from_utf8_lossy(&o.stderr);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(o.status.code(), Some(6), "{stdout}{err}");
+    assert!(
+        err.contains("was moved or replaced during the session") && !stdout.contains("recorded in"),
+        "{stdout}{err}"
+    );
+    assert!(
+        out.join("summary.json").is_file(),
+        "the folder is published"
+    );
+    let show = ok(&moved, &["patients", "show", "P-07"]);
+    assert!(show.contains("0 sessions"), "{show}");
+}
