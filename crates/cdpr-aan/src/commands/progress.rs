@@ -5,7 +5,7 @@
 use crate::commands::db::DbArgs;
 use crate::manifest::{self, Started};
 use crate::output::{OutputFolder, write_atomic};
-use crate::plot::Chart;
+use crate::plot::{Chart, Style};
 use anyhow::{Result, bail};
 use cdpr_store::{CycleRecord, Date, Session, Store};
 use clap::Args;
@@ -228,13 +228,87 @@ impl Trend {
     }
 }
 
-/// One measure of the report: its name, file stem, unit and value of a row.
+/// The fitted trend of a measure over the sessions: a least-squares line, or, where the
+/// data are the decay of a positive quantity (every value above zero and the line falling),
+/// an exponential (the line of `ln y`), which never goes below zero. Curve and band are
+/// clipped to the quantity's range ([`Measure::range`]): a fraction's band stays in [0, 1].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Fit {
+    /// `y = a + b x`.
+    Linear(Trend),
+    /// `y = exp(a + b x)`.
+    Exponential(Trend),
+}
+
+impl Fit {
+    /// The fit of the finite points of a quantity in `range`; `None` with fewer than 3.
+    pub fn of(points: &[(f64, f64)], range: (f64, f64)) -> Option<Self> {
+        let line = Trend::fit(points)?;
+        let finite = points
+            .iter()
+            .filter(|(x, y)| x.is_finite() && y.is_finite());
+        let positive = finite.clone().all(|&(_, y)| y > 0.0);
+        if range.0 >= 0.0 && line.b < 0.0 && positive {
+            let logs: Vec<(f64, f64)> = finite.map(|&(x, y)| (x, y.ln())).collect();
+            if let Some(t) = Trend::fit(&logs) {
+                return Some(Self::Exponential(t));
+            }
+        }
+        Some(Self::Linear(line))
+    }
+
+    /// The curve at `x`, within `range`.
+    pub fn at(&self, x: f64, range: (f64, f64)) -> f64 {
+        match self {
+            Self::Linear(t) => t.at(x),
+            Self::Exponential(t) => t.at(x).exp(),
+        }
+        .clamp(range.0, range.1)
+    }
+
+    /// The 95% interval of the curve (the mean response) at `x`, within `range`.
+    pub fn band(&self, x: f64, range: (f64, f64)) -> (f64, f64) {
+        let (t, exp) = match self {
+            Self::Linear(t) => (t, false),
+            Self::Exponential(t) => (t, true),
+        };
+        let (lo, hi) = (t.at(x) - t.half_width(x), t.at(x) + t.half_width(x));
+        let (lo, hi) = if exp { (lo.exp(), hi.exp()) } else { (lo, hi) };
+        (lo.clamp(range.0, range.1), hi.clamp(range.0, range.1))
+    }
+
+    /// The legend of the curve.
+    pub fn label(&self, unit: &str) -> String {
+        match self {
+            Self::Linear(t) => {
+                let (w, hw) = t.per_week();
+                format!("linear trend {w:+.3} {unit}/week (+/- {hw:.3})")
+            }
+            Self::Exponential(t) => {
+                let (w, hw) = t.per_week();
+                format!(
+                    "exponential trend x{:.3} a week ({:.3} to {:.3})",
+                    w.exp(),
+                    (w - hw).exp(),
+                    (w + hw).exp()
+                )
+            }
+        }
+    }
+}
+
+/// One measure of the report: its name, file stem, unit, value of a row and the range of
+/// the quantity (what its trend and band are clipped to).
 struct Measure {
     title: &'static str,
     stem: &'static str,
     unit: &'static str,
     value: fn(&ProgressRow) -> Option<f64>,
+    range: (f64, f64),
 }
+
+/// Sizes: zero or more.
+const SIZE: (f64, f64) = (0.0, f64::INFINITY);
 
 const MEASURES: [Measure; 6] = [
     Measure {
@@ -242,36 +316,42 @@ const MEASURES: [Measure; 6] = [
         stem: "progress_assistance",
         unit: "N s",
         value: |r| Some(r.assistance_n_s),
+        range: SIZE,
     },
     Measure {
         title: "network share of the effort",
         stem: "progress_nn_share",
         unit: "",
         value: |r| r.nn_share,
+        range: SIZE,
     },
     Measure {
         title: "RMS position error",
         stem: "progress_rms_error",
         unit: "m",
         value: |r| Some(r.rms_position_error_m),
+        range: SIZE,
     },
     Measure {
         title: "time in the dead zone (position error within 0.05 m)",
         stem: "progress_dead_zone",
         unit: "fraction",
         value: |r| r.dead_zone_fraction,
+        range: (0.0, 1.0),
     },
     Measure {
         title: "cycles to converge into the 0.05 m tunnel",
         stem: "progress_converge",
         unit: "cycles",
         value: |r| r.cycles_to_converge.map(f64::from),
+        range: SIZE,
     },
     Measure {
         title: "supervisor trips",
         stem: "progress_trips",
         unit: "trips",
         value: |r| Some(f64::from(r.trips)),
+        range: SIZE,
     },
 ];
 
@@ -282,18 +362,30 @@ fn measure_points(rows: &[ProgressRow], first: Date, m: &Measure) -> Vec<(f64, f
         .collect()
 }
 
-/// The chart of one measure: the sessions, the trend and its 95% band as two lines.
-fn chart(title: &str, first: Date, label: &str, points: &[(f64, f64)], m: &Measure) -> Chart {
+/// The chart of one measure: the sessions as markers, the fitted trend ([`Fit`]) and its
+/// 95% band as plain lines (a fitted curve has no sessions on it), the band clipped to the
+/// quantity's range, and each day in `missing` (a session that never converged) a cross on
+/// the axis with `missing_why` in the legend.
+fn chart(
+    title: &str,
+    first: Date,
+    label: &str,
+    points: &[(f64, f64)],
+    m: &Measure,
+    missing: (&[f64], &str),
+) -> Chart {
     let y_label = if m.unit.is_empty() {
         m.title.to_string()
     } else {
         format!("{} ({})", m.title, m.unit)
     };
     let mut c = Chart::new(title, &format!("day (from {first})"), &y_label)
-        .markers()
         .y_from_zero()
-        .line(label, points.to_vec());
-    if let Some(t) = Trend::fit(points) {
+        .styled(label, points.to_vec(), Style::Markers);
+    for &day in missing.0 {
+        c = c.failed(day, missing.1);
+    }
+    if let Some(fit) = Fit::of(points, m.range) {
         let xs: Vec<f64> = points
             .iter()
             .map(|p| p.0)
@@ -304,24 +396,24 @@ fn chart(title: &str, first: Date, label: &str, points: &[(f64, f64)], m: &Measu
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                 (a.min(x), b.max(x))
             });
-        let grid: Vec<f64> = (0..=10).map(|k| lo + (hi - lo) * k as f64 / 10.0).collect();
-        let (w, hw) = t.per_week();
+        let grid: Vec<f64> = (0..=40).map(|k| lo + (hi - lo) * k as f64 / 40.0).collect();
+        let band: Vec<(f64, (f64, f64))> =
+            grid.iter().map(|&x| (x, fit.band(x, m.range))).collect();
         c = c
-            .line(
-                format!("trend {w:+.3} {}/week (+/- {hw:.3})", m.unit),
-                grid.iter().map(|&x| (x, t.at(x))).collect(),
+            .styled(
+                fit.label(m.unit),
+                grid.iter().map(|&x| (x, fit.at(x, m.range))).collect(),
+                Style::Line,
             )
-            .line(
+            .styled(
                 "95% interval of the trend (lower)",
-                grid.iter()
-                    .map(|&x| (x, t.at(x) - t.half_width(x)))
-                    .collect(),
+                band.iter().map(|&(x, (l, _))| (x, l)).collect(),
+                Style::Line,
             )
-            .line(
+            .styled(
                 "95% interval of the trend (upper)",
-                grid.iter()
-                    .map(|&x| (x, t.at(x) + t.half_width(x)))
-                    .collect(),
+                band.iter().map(|&(x, (_, h))| (x, h)).collect(),
+                Style::Line,
             );
     }
     c
@@ -371,12 +463,21 @@ pub fn write_report(dir: &Path, who: &str, rows: &[ProgressRow]) -> Result<()> {
             fmt(rows.first().and_then(|r| (m.value)(r))),
             fmt(rows.last().and_then(|r| (m.value)(r))),
         );
+        let not_converged: Vec<f64> = if m.stem == "progress_converge" {
+            rows.iter()
+                .filter(|r| r.cycles_to_converge.is_none())
+                .map(|r| r.day(first))
+                .collect()
+        } else {
+            Vec::new()
+        };
         chart(
             &format!("patient {who}: {}", titled(m.title)),
             first,
             "sessions",
             &points,
             m,
+            (&not_converged, "a session that never converged"),
         )
         .save(dir, m.stem)?;
     }
@@ -409,22 +510,22 @@ pub fn comparison_figures(dir: &Path, series: &[(&str, &[ProgressRow])]) -> Resu
             &format!("day (from {first})"),
             &y_label,
         )
-        .markers()
         .y_from_zero();
         for (label, rows) in series {
             let points = measure_points(rows, first, m);
-            c = c.line(*label, points.clone());
-            if let Some(t) = Trend::fit(&points) {
-                let (w, _) = t.per_week();
+            c = c.styled(*label, points.clone(), Style::Markers);
+            if let Some(fit) = Fit::of(&points, m.range) {
                 let xs: Vec<f64> = points.iter().map(|p| p.0).collect();
                 let (lo, hi) = xs
                     .iter()
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                         (a.min(x), b.max(x))
                     });
-                c = c.line(
-                    format!("{label} trend {w:+.3} {}/week", m.unit),
-                    vec![(lo, t.at(lo)), (hi, t.at(hi))],
+                let grid = (0..=40).map(|k| lo + (hi - lo) * k as f64 / 40.0);
+                c = c.styled(
+                    format!("{label} {}", fit.label(m.unit)),
+                    grid.map(|x| (x, fit.at(x, m.range))).collect(),
+                    Style::Line,
                 );
             }
         }
@@ -496,5 +597,64 @@ mod tests {
         assert!(t.half_width(0.0) > t.half_width(2.0));
         assert!(Trend::fit(&q[..2]).is_none());
         assert!((t975(10) - 2.228).abs() < 1e-9 && (t975(60) - 2.000).abs() < 2e-3);
+    }
+
+    /// The six resumed sessions of docs/sessions.md: a decay the straight line takes below
+    /// zero within ten weeks; the exponential fit never does.
+    #[test]
+    fn a_decay_is_fitted_by_an_exponential_that_stays_above_zero() {
+        let days = [0.0, 7.0, 14.0, 21.0, 28.0, 35.0];
+        let assist = [3.145, 1.751, 0.972, 0.567, 0.327, 0.146];
+        let points: Vec<(f64, f64)> = days.into_iter().zip(assist).collect();
+        let line = Trend::fit(&points).map(|t| t.at(70.0));
+        assert!(line.is_some_and(|y| y < 0.0), "{line:?}");
+        let fit = Fit::of(&points, SIZE);
+        assert!(matches!(fit, Some(Fit::Exponential(_))), "{fit:?}");
+        for x in [0.0, 35.0, 70.0, 700.0] {
+            let (lo, hi) = fit.map_or((-1.0, -1.0), |f| f.band(x, SIZE));
+            let y = fit.map_or(-1.0, |f| f.at(x, SIZE));
+            assert!(
+                y > 0.0 && lo > 0.0 && lo <= y && y <= hi,
+                "{x}: {lo} {y} {hi}"
+            );
+        }
+        // a rising quantity keeps its straight line
+        let rising: Vec<(f64, f64)> = days.iter().map(|&d| (d, 0.1 + 0.01 * d)).collect();
+        assert!(matches!(Fit::of(&rising, SIZE), Some(Fit::Linear(_))));
+    }
+
+    /// A fraction's band stays within [0, 1], where the unclipped interval left it.
+    #[test]
+    fn a_fractions_band_is_clipped_to_its_range() {
+        let points = [(0.0, 0.0), (1.0, 1.0), (2.0, 0.05), (3.0, 0.95), (4.0, 0.5)];
+        let raw = Trend::fit(&points).map(|t| t.at(0.0) - t.half_width(0.0));
+        assert!(raw.is_some_and(|lo| lo < 0.0), "{raw:?}");
+        let fit = Fit::of(&points, (0.0, 1.0));
+        for k in 0..=40 {
+            let x = k as f64 * 0.1;
+            let (lo, hi) = fit.map_or((-1.0, 2.0), |f| f.band(x, (0.0, 1.0)));
+            assert!(
+                (0.0..=1.0).contains(&lo) && (0.0..=1.0).contains(&hi),
+                "{x}"
+            );
+        }
+    }
+
+    /// Sessions are markers, the fitted curve and its band plain lines.
+    #[test]
+    fn sessions_are_markers_and_trends_lines() {
+        let first = Date::parse("2026-01-05").unwrap_or_else(|_| Date::today());
+        let points: Vec<(f64, f64)> = (0..5).map(|k| (k as f64, 3.0 - 0.5 * k as f64)).collect();
+        let c = chart("t", first, "sessions", &points, &MEASURES[0], (&[2.0], "x"));
+        let styles: Vec<Option<Style>> = c.series.iter().map(|s| s.style).collect();
+        assert_eq!(
+            styles,
+            [
+                Some(Style::Markers),
+                Some(Style::Line),
+                Some(Style::Line),
+                Some(Style::Line)
+            ]
+        );
     }
 }

@@ -2,25 +2,6 @@
 
 use super::*;
 
-/// One line of a chart.
-#[derive(Clone)]
-pub struct Series {
-    /// Legend text.
-    pub label: String,
-    /// Points `(x, y)`; a non-finite `y` is a gap (the line breaks there).
-    pub points: Vec<(f64, f64)>,
-}
-
-impl Series {
-    /// A series from a label and points.
-    pub fn new(label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
-        Self {
-            label: label.into(),
-            points,
-        }
-    }
-}
-
 /// A chart: title, axis labels (with units), series, and what to read them against:
 /// reference lines and bands (limits, the dead zone), failed points, path markers.
 ///
@@ -106,11 +87,9 @@ impl Chart {
             series: self
                 .series
                 .iter()
-                .map(|s| {
-                    Series::new(
-                        s.label.clone(),
-                        s.points.iter().map(|&(x, y)| (tx(x), y)).collect(),
-                    )
+                .map(|s| Series {
+                    points: s.points.iter().map(|&(x, y)| (tx(x), y)).collect(),
+                    ..s.clone()
                 })
                 .collect(),
             equal_aspect: self.equal_aspect,
@@ -134,6 +113,30 @@ impl Chart {
     pub fn line(mut self, label: impl Into<String>, points: Vec<(f64, f64)>) -> Self {
         self.series.push(Series::new(label, points));
         self
+    }
+
+    /// Adds a series drawn in `style` whatever the chart's (measured points as markers, a
+    /// fitted curve as a plain line).
+    pub fn styled(
+        mut self,
+        label: impl Into<String>,
+        points: Vec<(f64, f64)>,
+        style: Style,
+    ) -> Self {
+        self.series.push(Series {
+            style: Some(style),
+            ..Series::new(label, points)
+        });
+        self
+    }
+
+    /// Whether series `s` is drawn with lines and with markers.
+    fn drawn_as(&self, s: &Series) -> (bool, bool) {
+        match s.style {
+            Some(Style::Markers) => (false, true),
+            Some(Style::Line) => (true, false),
+            None => (self.lines, self.markers),
+        }
     }
 
     /// Same scale on both axes, start dot and direction arrow on each path.
@@ -274,10 +277,11 @@ impl Chart {
                 continue;
             }
             let c = self.colour(i);
+            let (lines, markers) = self.drawn_as(s);
             e.push((
-                if !self.lines {
+                if !lines {
                     Swatch::Dot(c)
-                } else if self.markers {
+                } else if markers {
                     Swatch::Marker(c)
                 } else {
                     Swatch::Line(c)
@@ -477,13 +481,14 @@ impl Chart {
         }
         for (i, s) in self.series.iter().enumerate() {
             let color = self.colour(i);
+            let (lines, markers) = self.drawn_as(s);
             for seg in segments(&s.points) {
-                if self.lines {
+                if lines {
                     chart
                         .draw_series(LineSeries::new(seg.iter().copied(), color.stroke_width(2)))
                         .map_err(err)?;
                 }
-                if self.markers {
+                if markers {
                     chart
                         .draw_series(seg.iter().map(|&p| Circle::new(p, 4, color.filled())))
                         .map_err(err)?;

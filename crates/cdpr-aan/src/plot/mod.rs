@@ -9,12 +9,14 @@ use std::sync::Once;
 
 mod chart;
 mod heatmap;
+mod series;
 #[cfg(test)]
 mod tests;
 mod ticks;
 
-pub use chart::{Chart, Panels, Series};
+pub use chart::{Chart, Panels};
 pub use heatmap::{GridChart, HeatMap};
+pub use series::{Series, Style};
 #[allow(clippy::wildcard_imports)]
 use {heatmap::*, ticks::*};
 
