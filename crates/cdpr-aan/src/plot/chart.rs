@@ -130,15 +130,6 @@ impl Chart {
         self
     }
 
-    /// Whether series `s` is drawn with lines and with markers.
-    fn drawn_as(&self, s: &Series) -> (bool, bool) {
-        match s.style {
-            Some(Style::Markers) => (false, true),
-            Some(Style::Line) => (true, false),
-            None => (self.lines, self.markers),
-        }
-    }
-
     /// Same scale on both axes, start dot and direction arrow on each path.
     pub fn equal_aspect(mut self) -> Self {
         self.equal_aspect = true;
@@ -277,7 +268,7 @@ impl Chart {
                 continue;
             }
             let c = self.colour(i);
-            let (lines, markers) = self.drawn_as(s);
+            let (lines, markers) = s.drawn_as(self.lines, self.markers);
             e.push((
                 if !lines {
                     Swatch::Dot(c)
@@ -481,7 +472,7 @@ impl Chart {
         }
         for (i, s) in self.series.iter().enumerate() {
             let color = self.colour(i);
-            let (lines, markers) = self.drawn_as(s);
+            let (lines, markers) = s.drawn_as(self.lines, self.markers);
             for seg in segments(&s.points) {
                 if lines {
                     chart

@@ -30,4 +30,14 @@ impl Series {
             style: None,
         }
     }
+
+    /// Whether it is drawn with lines and with markers, in a chart drawn with `lines` and
+    /// `markers`.
+    pub fn drawn_as(&self, lines: bool, markers: bool) -> (bool, bool) {
+        match self.style {
+            Some(Style::Markers) => (false, true),
+            Some(Style::Line) => (true, false),
+            None => (lines, markers),
+        }
+    }
 }
