@@ -1,4 +1,5 @@
-// Real-browser tests of the page of `cdpr-aan view` (run by .ci/run after the Rust tests):
+// Real-browser tests of the pages of `cdpr-aan view` and `cdpr-aan clinic` (run by .ci/run
+// after the Rust tests):
 // Debian's chromium, headless, driven by playwright-core. Screenshots go to
 // target/browser/. Needs target/release/cdpr-aan and /usr/bin/chromium.
 import { chromium } from "playwright-core";
@@ -183,6 +184,38 @@ await test("serve --view streams the session live, and its folder replays from s
     assert.equal(await blank(page), false);
     await page.screenshot({ path: path.join(out, "view-session.png") });
     assert.deepEqual(errors, [], "no console errors in the replay");
+  } finally { child.kill(); }
+});
+
+await test("clinic shows a store of 3 patients and 12 sessions, read only", async () => {
+  const dir = path.join(out, "clinic");
+  mkdirSync(dir, { recursive: true });
+  const db = path.join(dir, "sessions.sqlite");
+  const scenario = path.join(dir, "short.toml");
+  writeFileSync(scenario, 'name = "short"\ncycles = 2\n[trajectory]\nkind = "gait"\nperiod = 3.0\n[controller]\nrho = 0.1\naccel_filter_time = 0.0\n[subject]\nkind = "able"\nability = 0.5\n');
+  for (const p of ["P31", "P32", "P33"]) {
+    run("patients", "add", p, "--db", db);
+    ["2026-01-05", "2026-01-07", "2026-01-09", "2026-01-12"].forEach((d, k) => {
+      run("simulate", scenario, "--summary-only", "--patient", p, "--date", d, "--resume", "--db", db, "--out", path.join(dir, `${p}-${k}`));
+    });
+  }
+  const { child, url } = await start(["clinic", "--db", db, "--port", "0"]);
+  try {
+    const { page, errors } = await open(url);
+    await page.waitForFunction(() => document.querySelectorAll("tr.patient").length === 3, null, { timeout: 10000 });
+    let sessions = 0;
+    for (const id of ["P31", "P32", "P33"]) {
+      await page.click(`tr.patient:has-text("${id}")`);
+      await page.waitForFunction((id) => {
+        const h = document.querySelector("#patient h2");
+        return h && h.textContent === `Patient ${id}` && document.querySelectorAll("#sessions tr.session").length > 0;
+      }, id, { timeout: 10000 });
+      sessions += await page.$$eval("#sessions tr.session", (r) => r.length);
+      assert.equal(await page.$$eval("#figures svg", (s) => s.length), 3, "three progress figures");
+    }
+    assert.equal(sessions, 12, "every session listed");
+    await page.screenshot({ path: path.join(out, "clinic.png") });
+    assert.deepEqual(errors, [], "no console errors");
   } finally { child.kill(); }
 });
 

@@ -51,6 +51,10 @@ enum Command {
     /// Watch a run in the browser: animation to scale and time series, from a results folder
     /// (served on 127.0.0.1), or as one self-contained HTML file with --html.
     View(view::ViewArgs),
+    /// A patient's course in the browser, read only, on 127.0.0.1: the store's patients,
+    /// each one's sessions (date, law, limits, assistance, error, trips, how to replay it)
+    /// and progress figures; JSON at /patients.json and /patient/ID.json.
+    Clinic(view::clinic::ClinicArgs),
     /// Emulate a robot over UDP (protocol v1, or v2 with --key) for hardware-in-the-loop
     /// tests of `serve`.
     Plant(commands::hardware::PlantArgs),
@@ -133,6 +137,7 @@ fn main() {
         Command::Sweep(a) => commands::design::sweep(a),
         Command::Robustness(a) => commands::safety::robustness(a),
         Command::View(a) => view::view(a),
+        Command::Clinic(a) => view::clinic::clinic(a),
         Command::Plant(a) => commands::hardware::plant(a),
         Command::Calibrate(a) => commands::calibrate::run(a),
         Command::Keygen(a) => commands::key::keygen(a),

@@ -6,6 +6,8 @@ use std::process::{Command, Output};
 
 #[path = "cli/benchmark.rs"]
 mod benchmark;
+#[path = "cli/clinic.rs"]
+mod clinic;
 #[path = "cli/hardware_model.rs"]
 mod hardware_model;
 #[path = "cli/inputs.rs"]

@@ -190,6 +190,51 @@ impl Store {
         Self::open(path)
     }
 
+    /// Opens an existing store for reading only (`clinic`): the same checks of what is at
+    /// `path`, then SQLite's read-only mode, so nothing can be written through it; the
+    /// schema must be this build's (a store of an older one is brought up to date by any
+    /// writing command, a newer one needs a newer cdpr-aan).
+    pub fn open_read_only(path: &Path) -> Result<Self, StoreError> {
+        open::check_path_text(path)?;
+        if open::inspect(path)? == open::Found::Nothing {
+            return Err(StoreError::Open {
+                path: path.to_path_buf(),
+                message: "no such file (a store is made by `cdpr-aan patients add`)".into(),
+            });
+        }
+        let conn = Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )
+        .map_err(|e| open::sql_error(path, e))?;
+        let store = Self {
+            conn,
+            path: path.to_path_buf(),
+            identity: open::identity(path),
+        };
+        store
+            .conn
+            .busy_timeout(BUSY_TIMEOUT)
+            .map_err(|e| store.sql(e))?;
+        let version = store.schema_version()?;
+        if version > SCHEMA_VERSION {
+            return Err(StoreError::NewerSchema {
+                path: path.to_path_buf(),
+                found: version,
+                known: SCHEMA_VERSION,
+            });
+        }
+        if version != SCHEMA_VERSION {
+            return Err(StoreError::Open {
+                path: path.to_path_buf(),
+                message: format!(
+                    "schema version {version}, older than this cdpr-aan's {SCHEMA_VERSION}: run `cdpr-aan patients list --db ...` once to bring it up to date"
+                ),
+            });
+        }
+        Ok(store)
+    }
+
     /// The file.
     pub fn path(&self) -> &Path {
         &self.path

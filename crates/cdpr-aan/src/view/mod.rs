@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
 mod catalogue;
+pub mod clinic;
 mod files;
 mod hub;
 mod live;
