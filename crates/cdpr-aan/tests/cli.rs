@@ -10,6 +10,8 @@ mod benchmark;
 mod first_hour;
 #[path = "cli/first_session.rs"]
 mod first_session;
+#[path = "cli/clinic.rs"]
+mod clinic;
 #[path = "cli/hardware_model.rs"]
 mod hardware_model;
 #[path = "cli/inputs.rs"]
@@ -20,6 +22,8 @@ mod newcomer;
 mod out_folder;
 #[path = "cli/paper_claims.rs"]
 mod paper_claims;
+#[path = "cli/records.rs"]
+mod records;
 #[path = "cli/results_folder.rs"]
 mod results_folder;
 #[path = "cli/robot_side.rs"]

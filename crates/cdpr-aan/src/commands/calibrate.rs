@@ -132,6 +132,9 @@ fn scenario_resolution(session: &Path) -> Option<f64> {
 
 /// `cdpr-aan calibrate SESSION --out DIR`.
 pub fn run(args: CalibrateArgs) -> Result<()> {
+    // the output is never the session it reads, nor inside it; checked before any work
+    crate::output::check_target(&args.out)?;
+    crate::output::check_not_inside(&args.out, &args.session, "the session calibrate reads")?;
     let Recording {
         file: csv,
         cables,
