@@ -6,12 +6,12 @@ use std::process::{Command, Output};
 
 #[path = "cli/benchmark.rs"]
 mod benchmark;
+#[path = "cli/clinic.rs"]
+mod clinic;
 #[path = "cli/first_hour.rs"]
 mod first_hour;
 #[path = "cli/first_session.rs"]
 mod first_session;
-#[path = "cli/clinic.rs"]
-mod clinic;
 #[path = "cli/hardware_model.rs"]
 mod hardware_model;
 #[path = "cli/inputs.rs"]

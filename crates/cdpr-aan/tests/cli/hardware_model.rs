@@ -189,14 +189,20 @@ fn simulate_then_calibrate_recovers_the_robot_as_built() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // no session, no file: one sentence and nothing written
+    let empty = dir.join("empty");
+    std::fs::create_dir(&empty).unwrap();
     let o = cdpr(&[
         "calibrate",
-        dir.to_str().unwrap(),
+        empty.to_str().unwrap(),
         "--out",
         dir.join("x").to_str().unwrap(),
     ]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("sensors.csv"));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("sensors.csv") && stderr.contains("session.mcap"),
+        "{stderr}"
+    );
     assert!(!dir.join("x").exists());
 }
 
@@ -295,7 +301,7 @@ fn serve_calibration_against_a_true_robot_then_calibrate() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = calibration_json(&lengths_only);
     assert_recovered(&report);
-    assert_eq!(report["warnings"], serde_json::json!([]), "{report:#}");
+    assert_only_attachments_held(&report);
     // serve's own session.mcap (its lengths and load cells; this robot sends no pose)
     // gives what the plant's recording of the same session gives (issue 32: calibrate
     // could read only sensors.csv, which a lab's own robot side never writes)
@@ -334,16 +340,36 @@ fn serve_calibration_against_a_true_robot_then_calibrate() {
     assert!(v["held_out_pose_rms_after_m"].is_null(), "{v}");
 }
 
-/// The robot's attachment points on the body 3 to 3.6 mm off their drawings, which the
-/// calibrator takes as drawn: with a pose sensor it left anchors 1.6 to 4.8 mm off, from
-/// the lengths alone 5.4 to 12.5 mm off with a length residual of 0.002 mm, and said
-/// "Every parameter is observable" both times. Now both calibrations call it a structural
-/// misfit: with the pose sensor the residual follows the motion, from the lengths the
-/// held-out poses come out worse than the drawings put them.
-#[test]
-fn calibration_of_a_robot_whose_attachments_are_off_warns_of_a_misfit() {
-    let dir = scratch("calibrate-misfit");
-    let built = AS_BUILT
+/// Lengths alone do not observe the attachment points on this excitation (the poses
+/// absorb them): the only warning such a calibration may give of a correct model says so,
+/// and every attachment is held as drawn.
+fn assert_only_attachments_held(report: &serde_json::Value) {
+    let warnings = report["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{report:#}");
+    assert!(
+        warnings[0]
+            .as_str()
+            .unwrap()
+            .starts_with("the attachment points are not observable from the lengths alone"),
+        "{report:#}"
+    );
+    for e in report["estimates"].as_array().unwrap() {
+        let attachment = e["name"].as_str().unwrap().contains("attachment");
+        assert_eq!(e["held_as_drawn"], attachment, "{e}");
+    }
+}
+
+/// The true attachments of [`attachments_off`] (m).
+const TRUE_ATTACHMENTS: [[f64; 2]; 4] = [
+    [0.123, 0.148],
+    [-0.118, 0.153],
+    [0.117, -0.122],
+    [-0.122, -0.117],
+];
+
+/// [`AS_BUILT`] with every attachment point on the body 3 to 3.6 mm off its drawings.
+fn attachments_off() -> String {
+    AS_BUILT
         .replacen(
             "attachment = [0.12, 0.15]",
             "attachment = [0.123, 0.148]",
@@ -363,8 +389,34 @@ fn calibration_of_a_robot_whose_attachments_are_off_warns_of_a_misfit() {
             "attachment = [-0.12, -0.12]",
             "attachment = [-0.122, -0.117]",
             1,
+        )
+}
+
+/// Every attachment within `tolerance` (m) of the truth.
+fn assert_attachments(report: &serde_json::Value, tolerance: f64) {
+    for (i, b) in TRUE_ATTACHMENTS.iter().enumerate() {
+        let x = estimate(report, &format!("cable {} attachment x", i + 1));
+        let y = estimate(report, &format!("cable {} attachment y", i + 1));
+        let err = ((x - b[0]).powi(2) + (y - b[1]).powi(2)).sqrt();
+        assert!(
+            err < tolerance,
+            "cable {}: attachment {err} m off\n{report:#}",
+            i + 1
         );
-    std::fs::write(dir.join("built.toml"), built).unwrap();
+    }
+}
+
+/// The robot's attachment points on the body 3 to 3.6 mm off their drawings. The
+/// calibrator took them as drawn: with a pose sensor it left anchors 1.6 to 4.8 mm off,
+/// from the lengths alone far more with a length residual of 0.002 mm, and said "Every
+/// parameter is observable" both times. Now the fit with a pose sensor estimates them
+/// (every anchor and attachment within 1 mm, no warning); from the lengths alone, which
+/// cannot observe them, it holds them as drawn, says so, and calls the result a
+/// structural misfit (the held-out poses come out worse than the drawings put them).
+#[test]
+fn calibration_fits_the_attachments_with_a_pose_sensor_and_warns_without_one() {
+    let dir = scratch("calibrate-misfit");
+    std::fs::write(dir.join("built.toml"), attachments_off()).unwrap();
     let o = cdpr(&["scenario", "show", "calibration"]);
     let mut text = String::from_utf8(o.stdout).unwrap();
     text = text.replacen(
@@ -384,32 +436,37 @@ fn calibration_of_a_robot_whose_attachments_are_off_warns_of_a_misfit() {
         run.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for (extra, name) in [(None, "with-pose"), (Some("-0.05,0.55,0"), "lengths")] {
-        let out = dir.join(name);
-        let mut args = vec![
-            "calibrate",
-            run.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-        ];
-        if let Some(q) = extra {
-            args.extend(["--start-pose", q]);
-        }
-        let o = cdpr(&args);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let stdout = String::from_utf8_lossy(&o.stdout);
-        assert!(
-            stdout.contains("warning: structural misfit"),
-            "{name}: {stdout}"
-        );
-        assert!(stdout.contains("held out ("), "{name}: {stdout}");
-        let report = std::fs::read_to_string(out.join("report.md")).unwrap();
-        assert!(
-            !report.contains("observable from this excitation.\n"),
-            "{report}"
-        );
-        assert!(report.contains("structural misfit"), "{report}");
-    }
+    let with_pose = dir.join("with-pose");
+    let o = cdpr(&[
+        "calibrate",
+        run.to_str().unwrap(),
+        "--out",
+        with_pose.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = calibration_json(&with_pose);
+    assert_recovered(&report);
+    assert_attachments(&report, 1e-3);
+    assert_eq!(report["warnings"], serde_json::json!([]), "{report:#}");
+    let lengths = dir.join("lengths");
+    let o = cdpr(&[
+        "calibrate",
+        run.to_str().unwrap(),
+        "--start-pose",
+        "-0.05,0.55,0",
+        "--out",
+        lengths.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("warning: structural misfit"), "{stdout}");
+    assert!(stdout.contains("held out ("), "{stdout}");
+    assert!(
+        stdout.contains("not observable from the lengths alone"),
+        "{stdout}"
+    );
+    let md = std::fs::read_to_string(lengths.join("report.md")).unwrap();
+    assert!(md.contains("structural misfit") && !md.contains("Every parameter is observable"));
 }
 
 /// A recording with a length no robot has (1e300 m), a negative tension or a pose sensor

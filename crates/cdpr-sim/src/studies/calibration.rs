@@ -23,11 +23,12 @@ use crate::SimError;
 use crate::calibration_checks::{
     Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
 };
+use crate::calibration_model::{CableModel, PER_CABLE, Pulleys, drawn_params};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::run::{Resolved, build};
 use crate::with_cables;
-use cdpr_core::math::{Pose, Real, Tensions, Twist, Vector2, rotation};
+use cdpr_core::math::{Pose, Real, Tensions, Twist, Vector2};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 use serde::{Deserialize, Serialize};
@@ -203,8 +204,12 @@ pub struct Estimate {
     pub drawn: Real,
     /// The estimate.
     pub estimate: Real,
-    /// Its standard error.
+    /// Its standard error (0 when held as drawn).
     pub standard_error: Real,
+    /// Held at its drawn value, not fitted: the recording cannot observe it (the
+    /// attachments from lengths alone).
+    #[serde(default)]
+    pub held_as_drawn: bool,
 }
 
 /// What `calibrate` found.
@@ -244,23 +249,30 @@ impl CalibrationReport {
     }
 }
 
-/// The length residuals of the geometry fit over its periods: parameters per cable
-/// `[A_x, A_y, o]`.
+/// The length residuals of the geometry fit over its periods (parameters
+/// [`PER_CABLE`] a cable), then the attachments' prior rows ([`PRIOR_ATTACHMENT_M`]).
 struct Geometry {
-    /// Per period and cable: the attachment in base coordinates and the encoder's length.
-    points: Vec<(Vector2, Real)>,
+    /// Per period: the pose sensor's pose and the encoders' lengths.
+    periods: Vec<(Pose, Vec<Real>)>,
+    pulleys: Pulleys,
     cables: usize,
+    /// The drawn parameters (the prior's centre).
+    drawn: Vec<Real>,
+    /// The prior rows' weight: the residual's scale over the prior's.
+    prior_weight: Real,
     params: DVector<Real>,
 }
 
 impl Geometry {
-    fn residual(&self, row: usize, p: &DVector<Real>) -> (Real, Vector2) {
-        let i = row % self.cables;
-        let (b, l) = self.points[row];
-        let a = Vector2::new(p[3 * i], p[3 * i + 1]);
-        let d = a - b;
-        let n = d.norm().max(1e-12);
-        (n + p[3 * i + 2] - l, d / n)
+    fn model(&self) -> CableModel<'_> {
+        CableModel {
+            params: self.params.as_slice(),
+            pulleys: &self.pulleys,
+        }
+    }
+
+    fn data_rows(&self) -> usize {
+        self.periods.len() * self.cables
     }
 }
 
@@ -278,22 +290,106 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Geometry {
     }
 
     fn residuals(&self) -> Option<DVector<Real>> {
-        Some(DVector::from_fn(self.points.len(), |r, _| {
-            self.residual(r, &self.params).0
+        let m = self.model();
+        let n = self.cables;
+        let data = self.data_rows();
+        Some(DVector::from_fn(data + 2 * n, |row, _| {
+            if row < data {
+                let (k, i) = (row / n, row % n);
+                let (q, l) = &self.periods[k];
+                m.residual_at(i, q, l[i])
+            } else {
+                let j = row - data;
+                let k = PER_CABLE * (j / 2) + 3 + j % 2;
+                self.prior_weight * (self.params[k] - self.drawn[k])
+            }
         }))
     }
 
     fn jacobian(&self) -> Option<DMatrix<Real>> {
-        let mut j = DMatrix::zeros(self.points.len(), 3 * self.cables);
-        for r in 0..self.points.len() {
-            let i = r % self.cables;
-            let (_, u) = self.residual(r, &self.params);
-            j[(r, 3 * i)] = u.x;
-            j[(r, 3 * i + 1)] = u.y;
-            j[(r, 3 * i + 2)] = 1.0;
+        let m = self.model();
+        let n = self.cables;
+        let data = self.data_rows();
+        let mut j = DMatrix::zeros(data + 2 * n, PER_CABLE * n);
+        for row in 0..data {
+            let (k, i) = (row / n, row % n);
+            let (q, l) = &self.periods[k];
+            let (_, g, _) = m.residual(i, q, l[i]);
+            for c in 0..PER_CABLE {
+                j[(row, PER_CABLE * i + c)] = g[c];
+            }
+        }
+        for r in 0..2 * n {
+            j[(data + r, PER_CABLE * (r / 2) + 3 + r % 2)] = self.prior_weight;
         }
         Some(j)
     }
+}
+
+/// The standard deviation of the prior on each attachment coordinate (m): the drawings'
+/// tolerance. It decides only what the lengths do not: an attachment the excitation
+/// observes is fitted to its data, one it does not stays near the drawings with a
+/// standard error of about this (and is reported as not observable).
+pub const PRIOR_ATTACHMENT_M: Real = 0.01;
+
+/// The standard errors of a fit (`s^2 (J^T J)^-1` with the prior rows in `J`), and the
+/// combinations of parameters it cannot separate: eigenvectors of the covariance whose
+/// standard error exceeds [`OBSERVABLE_LENGTH_M`], named by their largest components.
+pub(crate) fn uncertainty(
+    jacobian: &DMatrix<Real>,
+    s2: Real,
+    cables: usize,
+) -> (Vec<Real>, Vec<String>, bool) {
+    let k = PER_CABLE * cables;
+    let jtj = jacobian.transpose() * jacobian;
+    let Some(covariance) = jtj.clone().try_inverse() else {
+        return (vec![Real::INFINITY; k], Vec::new(), false);
+    };
+    let se = (0..k)
+        .map(|i| (covariance[(i, i)].max(0.0) * s2).sqrt())
+        .collect();
+    let eigen = nalgebra::SymmetricEigen::new(covariance * s2);
+    let mut combinations = Vec::new();
+    for (e, value) in eigen.eigenvalues.iter().enumerate() {
+        let sd = value.max(0.0).sqrt();
+        if !(sd > OBSERVABLE_LENGTH_M) {
+            continue;
+        }
+        let v = eigen.eigenvectors.column(e);
+        let mut parts: Vec<(usize, Real)> = (0..k).map(|i| (i, v[i])).collect();
+        parts.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+        let named: Vec<String> = parts
+            .iter()
+            .take_while(|(_, c)| c.abs() >= 0.25)
+            .take(4)
+            .map(|(i, c)| {
+                format!(
+                    "{} {}{:.2}",
+                    parameter_name(*i),
+                    if *c < 0.0 { "-" } else { "+" },
+                    c.abs()
+                )
+            })
+            .collect();
+        combinations.push(format!(
+            "cannot separate {} (they change the lengths alike; together they are known to {:.2} mm only): move the body over a wider area and turn it further",
+            named.join(", "),
+            sd * 1e3
+        ));
+    }
+    (se, combinations, true)
+}
+
+/// The name of parameter `k` of a fit ([`PER_CABLE`] a cable).
+pub(crate) fn parameter_name(k: usize) -> String {
+    let what = [
+        "anchor x",
+        "anchor y",
+        "length offset",
+        "attachment x",
+        "attachment y",
+    ][k % PER_CABLE];
+    format!("cable {} {what}", k / PER_CABLE + 1)
 }
 
 fn rms(v: &DVector<Real>) -> Real {
@@ -336,28 +432,32 @@ pub fn calibrate(
     // the geometry fit, on at most MAX_FIT_SAMPLES evenly spaced periods
     let stride = posed.len().div_ceil(MAX_FIT_SAMPLES).max(1);
     let used: Vec<&SensorSample> = posed.iter().step_by(stride).copied().collect();
-    let mut points = Vec::with_capacity(used.len() * n);
-    for s in &used {
-        let (q, _) = s.pose.unwrap_or_default();
-        let rot = rotation(q.z);
-        for (i, c) in drawn.cables.iter().enumerate() {
-            points.push((q.xy() + rot * c.attachment, s.lengths[i]));
-        }
-    }
-    let start = DVector::from_fn(3 * n, |k, _| match k % 3 {
-        0 => drawn.cables[k / 3].anchor.x,
-        1 => drawn.cables[k / 3].anchor.y,
-        _ => 0.0,
-    });
-    let problem = Geometry {
-        points,
+    let periods: Vec<(Pose, Vec<Real>)> = used
+        .iter()
+        .map(|s| (s.pose.unwrap_or_default().0, s.lengths.clone()))
+        .collect();
+    let drawn_p = drawn_params(drawn);
+    let start = DVector::from_vec(drawn_p.clone());
+    let mut problem = Geometry {
+        periods,
+        pulleys: Pulleys::of(drawn),
         cables: n,
+        drawn: drawn_p,
+        prior_weight: 0.0,
         params: start.clone(),
     };
-    let before = rms(&problem.residuals().unwrap_or_default());
+    let data = problem.data_rows();
+    let rms_of = |p: &Geometry| rms(&p.residuals().unwrap_or_default().rows(0, data).into_owned());
+    let before = rms_of(&problem);
+    // twice: the prior's weight is the residual's scale over the prior's, the residual
+    // that of the fit before
+    problem.prior_weight = before.max(1e-9) / PRIOR_ATTACHMENT_M;
+    let (mut problem, _) = LevenbergMarquardt::new().minimize(problem);
+    problem.prior_weight = rms_of(&problem).max(1e-9) / PRIOR_ATTACHMENT_M;
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
     let fitted = problem.params();
-    let residuals = problem.residuals().unwrap_or_default();
+    let all = problem.residuals().unwrap_or_default();
+    let residuals = all.rows(0, data).into_owned();
     let after = rms(&residuals);
     let mut warnings = Vec::new();
     if !report.termination.was_successful() {
@@ -366,44 +466,40 @@ pub fn calibrate(
             report.termination
         ));
     }
-    let dof = (residuals.len() as Real - 3.0 * n as Real).max(1.0);
+    let dof = (residuals.len() as Real - (PER_CABLE * n) as Real).max(1.0);
     let s2 = residuals.norm_squared() / dof;
-    let jtj = problem
+    let (standard_errors, combinations, invertible) = problem
         .jacobian()
-        .map(|j| j.transpose() * j)
-        .unwrap_or_else(|| DMatrix::zeros(3 * n, 3 * n));
-    let covariance = jtj.clone().try_inverse();
-    if covariance.is_none() {
+        .map(|j| uncertainty(&j, s2, n))
+        .unwrap_or_else(|| (vec![Real::INFINITY; PER_CABLE * n], Vec::new(), false));
+    if !invertible {
         warnings.push(
             "the geometry is not observable from this excitation (J^T J is singular): move the body over a wider area"
                 .into(),
         );
     }
-    let se = |k: usize| {
-        covariance
-            .as_ref()
-            .map_or(Real::INFINITY, |c| (c[(k, k)].max(0.0) * s2).sqrt())
-    };
+    warnings.extend(combinations);
     // the held-out periods: their length residuals, and the pose the geometry estimates
     // from their lengths against the pose sensor's, drawn and calibrated
     let validation = Validation {
         held_out_samples: held.len(),
-        held_out_length_rms_before_m: held_out_rms(&held, drawn, &start),
-        held_out_length_rms_after_m: held_out_rms(&held, drawn, &fitted),
-        held_out_pose_rms_before_m: held_out_pose_rms(&held, drawn, &start),
-        held_out_pose_rms_after_m: held_out_pose_rms(&held, drawn, &fitted),
+        held_out_length_rms_before_m: held_out_rms(&held, &problem.pulleys, &start),
+        held_out_length_rms_after_m: held_out_rms(&held, &problem.pulleys, &fitted),
+        held_out_pose_rms_before_m: held_out_pose_rms(&held, &problem.pulleys, &start),
+        held_out_pose_rms_after_m: held_out_pose_rms(&held, &problem.pulleys, &fitted),
         residual_autocorrelation: residual_autocorrelation(residuals.as_slice(), n),
     };
     warnings.extend(misfit_warnings(&validation, after));
     let geometry = Fitted {
         params: fitted,
-        standard_errors: (0..3 * n).map(se).collect(),
+        standard_errors,
         fit_samples: used.len(),
         length_rms_before_m: before,
         length_rms_after_m: after,
         solver: format!("{:?}", report.termination),
         validation,
         warnings,
+        held: vec![false; PER_CABLE * n],
     };
     assemble(drawn, geometry, samples, samples)
 }
@@ -418,18 +514,16 @@ pub(crate) struct Fitted {
     pub(crate) solver: String,
     pub(crate) validation: Validation,
     pub(crate) warnings: Vec<String>,
-}
-
-/// The geometry `params` (per cable `[A_x, A_y, o]`, the attachments as drawn) as the
-/// forward-kinematics geometry of [`crate::self_calibration`].
-fn attachments(drawn: &RobotFile) -> Vec<Vector2> {
-    drawn.cables.iter().map(|c| c.attachment).collect()
+    /// Per parameter: held at its drawn value, not fitted.
+    pub(crate) held: Vec<bool>,
 }
 
 /// RMS length residual of `samples` (with poses) under the geometry `params`.
-fn held_out_rms(samples: &[&SensorSample], drawn: &RobotFile, params: &DVector<Real>) -> Real {
-    let b = attachments(drawn);
-    let g = crate::self_calibration::Geometry::new(params.as_slice(), &b);
+fn held_out_rms(samples: &[&SensorSample], pulleys: &Pulleys, params: &DVector<Real>) -> Real {
+    let g = CableModel {
+        params: params.as_slice(),
+        pulleys,
+    };
     let r: Vec<Real> = samples
         .iter()
         .filter_map(|s| s.pose.map(|(q, _)| (q, s)))
@@ -448,11 +542,13 @@ fn held_out_rms(samples: &[&SensorSample], drawn: &RobotFile, params: &DVector<R
 /// `samples` (started at the sensor's pose) and the sensor's pose; `None` without samples.
 fn held_out_pose_rms(
     samples: &[&SensorSample],
-    drawn: &RobotFile,
+    pulleys: &Pulleys,
     params: &DVector<Real>,
 ) -> Option<Real> {
-    let b = attachments(drawn);
-    let g = crate::self_calibration::Geometry::new(params.as_slice(), &b);
+    let g = CableModel {
+        params: params.as_slice(),
+        pulleys,
+    };
     let d: Vec<Real> = samples
         .iter()
         .filter_map(|s| s.pose.map(|(q, _)| (q, s)))
@@ -480,35 +576,45 @@ pub(crate) fn assemble(
         solver,
         validation,
         mut warnings,
+        held,
     } = geometry;
     let se = |k: usize| standard_errors[k];
-    let start = |k: usize| match k % 3 {
-        0 => drawn.cables[k / 3].anchor.x,
-        1 => drawn.cables[k / 3].anchor.y,
-        _ => 0.0,
+    let drawn_p = drawn_params(drawn);
+    let pulleys = Pulleys::of(drawn);
+    let model = CableModel {
+        params: fitted.as_slice(),
+        pulleys: &pulleys,
     };
     let mut estimates = Vec::new();
     let mut robot = drawn.clone();
     for i in 0..n {
-        for (k, axis) in [(0, "x"), (1, "y")] {
+        for (c, what) in [
+            (0, "anchor x"),
+            (1, "anchor y"),
+            (2, "length offset"),
+            (3, "attachment x"),
+            (4, "attachment y"),
+        ] {
+            let k = PER_CABLE * i + c;
             estimates.push(Estimate {
-                name: format!("cable {} anchor {axis}", i + 1),
+                name: format!("cable {} {what}", i + 1),
                 unit: "m".into(),
-                drawn: start(3 * i + k),
-                estimate: fitted[3 * i + k],
-                standard_error: se(3 * i + k),
+                drawn: drawn_p[k],
+                // the offset as the calibrated robot file counts a pulley's arc
+                estimate: if c == 2 {
+                    model.offset_in_robot(i)
+                } else {
+                    fitted[k]
+                },
+                standard_error: if held[k] { 0.0 } else { se(k) },
+                held_as_drawn: held[k],
             });
         }
-        estimates.push(Estimate {
-            name: format!("cable {} length offset", i + 1),
-            unit: "m".into(),
-            drawn: 0.0,
-            estimate: fitted[3 * i + 2],
-            standard_error: se(3 * i + 2),
-        });
-        robot.cables[i].anchor = Vector2::new(fitted[3 * i], fitted[3 * i + 1]);
+        robot.cables[i].anchor = Vector2::new(fitted[PER_CABLE * i], fitted[PER_CABLE * i + 1]);
+        robot.cables[i].attachment =
+            Vector2::new(fitted[PER_CABLE * i + 3], fitted[PER_CABLE * i + 4]);
     }
-    for e in &estimates {
+    for e in estimates.iter().filter(|e| !e.held_as_drawn) {
         if !(e.standard_error <= OBSERVABLE_LENGTH_M) {
             warnings.push(format!(
                 "{} is not observable from this excitation (standard error {:.2} mm): move the body over a wider area",
@@ -536,6 +642,7 @@ pub(crate) fn assemble(
         drawn: drawn.mass,
         estimate: mass.estimate,
         standard_error: mass.standard_error,
+        held_as_drawn: false,
     });
     if mass.estimate.is_finite() && mass.estimate > 0.0 {
         robot.mass = mass.estimate;

@@ -11,6 +11,7 @@ pub mod batch;
 pub mod benchmark;
 pub mod calibration;
 pub mod calibration_checks;
+pub mod calibration_model;
 pub mod paper;
 pub mod robustness;
 pub mod self_calibration;

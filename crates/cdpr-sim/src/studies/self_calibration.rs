@@ -18,17 +18,25 @@
 //! of [`crate::calibration`].
 
 use crate::SimError;
-use crate::calibration::{CalibrationReport, Fitted, SensorSample, assemble};
+use crate::calibration::{
+    CalibrationReport, Fitted, OBSERVABLE_LENGTH_M, PRIOR_ATTACHMENT_M, SensorSample, assemble,
+    uncertainty,
+};
 use crate::calibration_checks::{
     Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
 };
+use crate::calibration_model::{CableModel, PER_CABLE, Pulleys, drawn_params};
 use crate::robot_file::RobotFile;
-use cdpr_core::math::{Pose, Real, Twist, Vector2, rotation};
+use cdpr_core::math::{Pose, Real, Twist};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
-use nalgebra::{DMatrix, DVector, Dyn, Matrix3, Owned, Vector3};
+use nalgebra::{DMatrix, DVector, Dyn, Matrix3, Owned};
 
 /// Most periods of the session the geometry fit uses (evenly spread; each brings its pose).
 pub const LENGTHS_ONLY_FIT_SAMPLES: usize = 20_000;
+
+/// The prior rows' weight that holds the attachments as drawn (their deviation, in m,
+/// counts a million times a length residual).
+const HOLD_WEIGHT: Real = 1e6;
 
 /// Fewest periods a session must have.
 const MIN_SAMPLES: usize = 200;
@@ -37,95 +45,34 @@ const MIN_SAMPLES: usize = 200;
 /// (5 ms at 1 kHz: 10 um encoders then give about 1 mm/s of velocity noise).
 pub const TWIST_SPAN: usize = 5;
 
-/// Gauss-Newton steps of one period's forward kinematics, and the step (m, rad) below
-/// which it has converged (far below an encoder's resolution).
-const FK_ITERATIONS: usize = 30;
-const FK_STEP_TOLERANCE: Real = 1e-10;
-
-/// The geometry as `[A_x, A_y, o]` per cable, and the attachments on the body.
-pub(crate) struct Geometry<'a> {
-    params: &'a [Real],
-    attachments: &'a [Vector2],
-}
-
-impl<'a> Geometry<'a> {
-    /// The geometry of `params` (`[A_x, A_y, o]` per cable) with these attachments.
-    pub(crate) fn new(params: &'a [Real], attachments: &'a [Vector2]) -> Self {
-        Self {
-            params,
-            attachments,
-        }
-    }
-
-    /// The residual of cable `i` at pose `q` for length `l` (m).
-    pub(crate) fn residual_at(&self, i: usize, q: &Pose, l: Real) -> Real {
-        self.residual(i, q, l).0
-    }
-
-    /// The residual of cable `i` at pose `q` for length `l`, and its gradient in
-    /// (A_x, A_y, o) and in (x, y, phi).
-    fn residual(&self, i: usize, q: &Pose, l: Real) -> (Real, [Real; 3], [Real; 3]) {
-        let a = Vector2::new(self.params[3 * i], self.params[3 * i + 1]);
-        let r = rotation(q.z);
-        let b = r * self.attachments[i];
-        let d = a - q.xy() - b;
-        let n = d.norm().max(1e-12);
-        let u = d / n;
-        // d(R b)/d phi = R [-b_y, b_x]
-        let db = r * Vector2::new(-self.attachments[i].y, self.attachments[i].x);
-        (
-            n + self.params[3 * i + 2] - l,
-            [u.x, u.y, 1.0],
-            [-u.x, -u.y, -u.dot(&db)],
-        )
-    }
-
-    /// The pose that explains `lengths` best, by Gauss-Newton from `guess`.
-    pub(crate) fn pose(&self, lengths: &[Real], guess: Pose) -> Pose {
-        let mut q = guess;
-        for _ in 0..FK_ITERATIONS {
-            let mut jtj = Matrix3::zeros();
-            let mut jtr = Vector3::zeros();
-            for (i, &l) in lengths.iter().enumerate() {
-                let (r, _, g) = self.residual(i, &q, l);
-                let g = Vector3::new(g[0], g[1], g[2]);
-                jtj += g * g.transpose();
-                jtr += g * r;
-            }
-            let Some(step) = jtj.try_inverse().map(|m| m * jtr) else {
-                break;
-            };
-            q -= step;
-            if step.norm() < FK_STEP_TOLERANCE {
-                break;
-            }
-        }
-        q
-    }
-}
-
 /// The geometry fit with the poses projected out (variable projection, Golub and Pereyra):
-/// the parameters are the geometry alone; for each trial geometry every period's pose is
-/// solved by Gauss-Newton (warm from the last solution), and the Jacobian is the geometry's
-/// with each period's pose directions projected out, `(I - J_q J_q^+) J_g`. Period 0's
-/// pose is known and not projected.
+/// the parameters are the geometry alone ([`PER_CABLE`] a cable); for each trial geometry
+/// every period's pose is solved by Gauss-Newton (warm from the last solution), and the
+/// Jacobian is the geometry's with each period's pose directions projected out,
+/// `(I - J_q J_q^+) J_g`. Period 0's pose is known and not projected. The attachments'
+/// prior rows ([`PRIOR_ATTACHMENT_M`]) follow the lengths.
 struct Projected {
     lengths: Vec<Vec<Real>>,
     known: Pose,
-    attachments: Vec<Vector2>,
+    pulleys: Pulleys,
     cables: usize,
     params: DVector<Real>,
-    /// The geometry as drawn (`[A_x, A_y, 0]` per cable).
+    /// The geometry as drawn (offsets 0).
     drawn: Vec<Real>,
+    prior_weight: Real,
     poses: Vec<Pose>,
 }
 
 impl Projected {
-    fn geometry(&self) -> Geometry<'_> {
-        Geometry {
+    fn geometry(&self) -> CableModel<'_> {
+        CableModel {
             params: self.params.as_slice(),
-            attachments: &self.attachments,
+            pulleys: &self.pulleys,
         }
+    }
+
+    fn data_rows(&self) -> usize {
+        self.lengths.len() * self.cables
     }
 
     fn solve_poses(&mut self) {
@@ -156,24 +103,34 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Projected {
     fn residuals(&self) -> Option<DVector<Real>> {
         let g = self.geometry();
         let n = self.cables;
-        Some(DVector::from_fn(self.lengths.len() * n, |row, _| {
-            let (k, i) = (row / n, row % n);
-            g.residual(i, &self.poses[k], self.lengths[k][i]).0
+        let data = self.data_rows();
+        Some(DVector::from_fn(data + 2 * n, |row, _| {
+            if row < data {
+                let (k, i) = (row / n, row % n);
+                g.residual_at(i, &self.poses[k], self.lengths[k][i])
+            } else {
+                let j = row - data;
+                let k = PER_CABLE * (j / 2) + 3 + j % 2;
+                self.prior_weight * (self.params[k] - self.drawn[k])
+            }
         }))
     }
 
     fn jacobian(&self) -> Option<DMatrix<Real>> {
         let g = self.geometry();
         let n = self.cables;
-        let mut j = DMatrix::zeros(self.lengths.len() * n, 3 * n);
-        let mut jg = DMatrix::zeros(n, 3 * n);
+        let data = self.data_rows();
+        let mut j = DMatrix::zeros(data + 2 * n, PER_CABLE * n);
+        let mut jg = DMatrix::zeros(n, PER_CABLE * n);
         let mut jq = DMatrix::zeros(n, 3);
         for k in 0..self.lengths.len() {
             jg.fill(0.0);
             for i in 0..n {
                 let (_, dg, dq) = g.residual(i, &self.poses[k], self.lengths[k][i]);
+                for c in 0..PER_CABLE {
+                    jg[(i, PER_CABLE * i + c)] = dg[c];
+                }
                 for c in 0..3 {
-                    jg[(i, 3 * i + c)] = dg[c];
                     jq[(i, c)] = dq[c];
                 }
             }
@@ -189,7 +146,10 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Projected {
                     None => jg.clone(),
                 }
             };
-            j.view_mut((k * n, 0), (n, 3 * n)).copy_from(&block);
+            j.view_mut((k * n, 0), (n, PER_CABLE * n)).copy_from(&block);
+        }
+        for r in 0..2 * n {
+            j[(data + r, PER_CABLE * (r / 2) + 3 + r % 2)] = self.prior_weight;
         }
         Some(j)
     }
@@ -234,12 +194,7 @@ pub fn calibrate_from_lengths(
         )));
     }
     check_samples(samples, n)?;
-    let attachments: Vec<Vector2> = drawn.cables.iter().map(|c| c.attachment).collect();
-    let drawn_params: Vec<Real> = drawn
-        .cables
-        .iter()
-        .flat_map(|c| [c.anchor.x, c.anchor.y, 0.0])
-        .collect();
+    let drawn_p = drawn_params(drawn);
     // every fifth second is held out of the fit (the first period, whose pose is known,
     // always takes part)
     let fit: Vec<&SensorSample> = samples
@@ -254,10 +209,11 @@ pub fn calibrate_from_lengths(
     let mut problem = Projected {
         lengths: used.iter().map(|s| s.lengths.clone()).collect(),
         known: start,
-        attachments: attachments.clone(),
+        pulleys: Pulleys::of(drawn),
         cables: n,
-        params: DVector::from_vec(drawn_params.clone()),
-        drawn: drawn_params,
+        params: DVector::from_vec(drawn_p.clone()),
+        drawn: drawn_p,
+        prior_weight: 0.0,
         poses: vec![start; used.len()],
     };
     let mut guess = start;
@@ -265,9 +221,58 @@ pub fn calibrate_from_lengths(
         guess = problem.geometry().pose(&s.lengths, guess);
         problem.poses[k] = guess;
     }
-    let before = rms(&problem.residuals().unwrap_or_default());
-    let (problem, report) = LevenbergMarquardt::new().minimize(problem);
-    let residuals = problem.residuals().unwrap_or_default();
+    let data = problem.data_rows();
+    let rms_of = |p: &Projected| rms(&p.residuals().unwrap_or_default().rows(0, data).into_owned());
+    let before = rms_of(&problem);
+    // twice: the prior's weight is the residual's scale over the prior's, the residual
+    // that of the fit before
+    problem.prior_weight = before.max(1e-9) / PRIOR_ATTACHMENT_M;
+    let (mut problem, _) = LevenbergMarquardt::new().minimize(problem);
+    problem.prior_weight = rms_of(&problem).max(1e-9) / PRIOR_ATTACHMENT_M;
+    let (mut problem, mut report) = LevenbergMarquardt::new().minimize(problem);
+    // lengths alone rarely observe the attachments (the poses absorb them): when they do
+    // not, they are held as drawn and the rest fitted again
+    let attachment_se = |p: &Projected| {
+        let data = p.residuals().unwrap_or_default().rows(0, data).into_owned();
+        let dof = (data.len() as Real - (PER_CABLE * n + 3 * (used.len() - 1)) as Real).max(1.0);
+        let s2 = data.norm_squared() / dof;
+        let (se, _, _) = p
+            .jacobian()
+            .map(|j| uncertainty(&j, s2, n))
+            .unwrap_or_else(|| (vec![Real::INFINITY; PER_CABLE * n], Vec::new(), false));
+        (0..n)
+            .flat_map(|i| [se[PER_CABLE * i + 3], se[PER_CABLE * i + 4]])
+            .fold(0.0, Real::max)
+    };
+    let worst = attachment_se(&problem);
+    let hold_attachments = !(worst <= OBSERVABLE_LENGTH_M);
+    let mut held_as_drawn = vec![false; PER_CABLE * n];
+    let mut notes = Vec::new();
+    if hold_attachments {
+        notes.push(format!(
+            "the attachment points are not observable from the lengths alone (standard errors up to {:.1} mm): they are held as drawn; a session with a pose sensor fits them",
+            worst * 1e3
+        ));
+        for i in 0..n {
+            held_as_drawn[PER_CABLE * i + 3] = true;
+            held_as_drawn[PER_CABLE * i + 4] = true;
+        }
+        let drawn = DVector::from_vec(problem.drawn.clone());
+        for (k, h) in held_as_drawn.iter().enumerate() {
+            if *h {
+                problem.params[k] = drawn[k];
+            }
+        }
+        problem.solve_poses();
+        // a weight that no fitted residual can outweigh: the attachments stay as drawn
+        problem.prior_weight = HOLD_WEIGHT;
+        (problem, report) = LevenbergMarquardt::new().minimize(problem);
+    }
+    let residuals = problem
+        .residuals()
+        .unwrap_or_default()
+        .rows(0, data)
+        .into_owned();
     let after = rms(&residuals);
     let mut warnings = Vec::new();
     if !report.termination.was_successful() {
@@ -277,33 +282,28 @@ pub fn calibrate_from_lengths(
         ));
     }
     // every period but the first brings its pose as 3 unknowns
-    let unknowns = 3 * n + 3 * (used.len() - 1);
+    let unknowns = PER_CABLE * n + 3 * (used.len() - 1);
     let dof = (residuals.len() as Real - unknowns as Real).max(1.0);
     let s2 = residuals.norm_squared() / dof;
-    let covariance = problem
+    let (standard_errors, combinations, invertible) = problem
         .jacobian()
-        .map(|j| j.transpose() * j)
-        .and_then(|jtj| jtj.try_inverse());
-    if covariance.is_none() {
+        .map(|j| uncertainty(&j, s2, n))
+        .unwrap_or_else(|| (vec![Real::INFINITY; PER_CABLE * n], Vec::new(), false));
+    if !invertible {
         warnings.push(
             "the geometry is not observable from these lengths (J^T J is singular): move the body over a wider area"
                 .into(),
         );
     }
-    let standard_errors: Vec<Real> = (0..3 * n)
-        .map(|k| {
-            covariance
-                .as_ref()
-                .map_or(Real::INFINITY, |c| (c[(k, k)].max(0.0) * s2).sqrt())
-        })
-        .collect();
+    warnings.extend(notes);
+    warnings.extend(combinations);
     let fitted = problem.params.clone();
     // every period's pose with the calibrated geometry, and its twist, for the mass
-    let calibrated = Geometry {
+    let calibrated = CableModel {
         params: fitted.as_slice(),
-        attachments: &attachments,
+        pulleys: &problem.pulleys,
     };
-    let chain = |g: &Geometry<'_>| {
+    let chain = |g: &CableModel<'_>| {
         let mut poses = Vec::with_capacity(samples.len());
         let mut guess = start;
         for s in samples {
@@ -315,15 +315,15 @@ pub fn calibrate_from_lengths(
     let poses = chain(&calibrated);
     // the held-out periods: the length residual at the pose each geometry estimates, and
     // that pose against a pose sensor's where the recording has one (ignored by the fit)
-    let drawn_geometry = Geometry {
+    let drawn_geometry = CableModel {
         params: problem.drawn.as_slice(),
-        attachments: &attachments,
+        pulleys: &problem.pulleys,
     };
     let drawn_poses = chain(&drawn_geometry);
     let held: Vec<usize> = (1..samples.len())
         .filter(|&k| held_out(samples[k].t))
         .collect();
-    let length_rms = |g: &Geometry<'_>, poses: &[Pose]| {
+    let length_rms = |g: &CableModel<'_>, poses: &[Pose]| {
         let r: Vec<Real> = held
             .iter()
             .flat_map(|&k| (0..n).map(move |i| g.residual_at(i, &poses[k], samples[k].lengths[i])))
@@ -377,6 +377,7 @@ pub fn calibrate_from_lengths(
             solver: format!("{:?}", report.termination),
             validation,
             warnings,
+            held: held_as_drawn,
         },
         samples,
         &posed,

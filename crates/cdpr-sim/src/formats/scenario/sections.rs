@@ -53,7 +53,7 @@ pub enum TrajectoryKind {
 pub const EXCITATION_CENTER: [Real; 2] = [-0.05, 0.55];
 
 /// Amplitudes (m, m, rad) of the default excitation.
-pub const EXCITATION_AMPLITUDE: [Real; 3] = [0.3, 0.3, 0.1];
+pub const EXCITATION_AMPLITUDE: [Real; 3] = [0.3, 0.3, 0.3];
 
 /// Default period of the excitation (s): peak speeds of about 0.3 m/s.
 pub const EXCITATION_PERIOD: Real = 20.0;
@@ -81,7 +81,7 @@ pub struct TrajectorySection {
     /// Excitation only: the centre of the figure (m). Default [-0.05, 0.55].
     #[serde(skip_serializing_if = "Option::is_none")]
     pub center: Option<[Real; 2]>,
-    /// Excitation only: amplitudes in x, y (m) and phi (rad). Default [0.3, 0.3, 0.1].
+    /// Excitation only: amplitudes in x, y (m) and phi (rad). Default [0.3, 0.3, 0.3] (the body turned by 0.3 rad tells its attachment points from the encoders' offsets).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub amplitude: Option<[Real; 3]>,
 }
