@@ -46,14 +46,23 @@ impl Controller {
             None => toml::Value::Table(toml::Table::new())
                 .try_into()
                 .map_err(|e: toml::de::Error| error(Kind::Config, e.message().trim()))?,
-            Some(d) => toml::Value::Table(table(d)?)
-                .try_into()
-                .map_err(|e: toml::de::Error| {
-                    error(
+            Some(d) => {
+                let t = table(d)?;
+                if let Some(sentence) = t.keys().find_map(|k| core::moved_key(k)) {
+                    return Err(error(
                         Kind::Config,
-                        format!("controller config: {}", e.message().trim()),
-                    )
-                })?,
+                        format!("controller config: {sentence}"),
+                    ));
+                }
+                toml::Value::Table(t)
+            }
+            .try_into()
+            .map_err(|e: toml::de::Error| {
+                error(
+                    Kind::Config,
+                    format!("controller config: {}", e.message().trim()),
+                )
+            })?,
         };
         let inner =
             core::Controller::new(config).map_err(|e| error(Kind::Config, e.to_string()))?;

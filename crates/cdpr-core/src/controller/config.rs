@@ -27,7 +27,8 @@ fn file_accel_filter_time() -> Real {
 #[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct ControllerConfig {
     /// Control law: `"aan"` (eq. 10), `"pd"` (eq. 23), `"adaptive"`, `"error_learning"`,
-    /// `"path_tunnel"` or `"weight_support"` (docs/laws.md). Default: [`ControlLaw::Aan`].
+    /// `"path_tunnel"`, `"weight_support"`, `"force_field"` or `"minimal_aan"`
+    /// (docs/laws.md). Default: [`ControlLaw::Aan`].
     pub law: ControlLaw,
     /// `eta` of the filtered error `r = e_dot + eta e` (1/s). Default 0.4.
     pub eta: Real,
@@ -66,39 +67,20 @@ pub struct ControllerConfig {
     #[cfg_attr(feature = "serde", serde(default = "file_accel_filter_time"))]
     pub accel_filter_time: Real,
     /// Fraction `s` of the model's weight `G` that the laws other than `aan` and `pd` hold
-    /// (`tau0` includes `-s G`). Default: the law's ([`ControllerConfig::support_fraction`]).
+    /// (`tau0` includes `-s G`), a per-patient setting. Default: the law's
+    /// ([`ControllerConfig::support_fraction`]).
     #[cfg_attr(feature = "serde", serde(skip_serializing_if = "Option::is_none"))]
     pub weight_support: Option<Real>,
-    /// `adaptive`: cells per axis of the RBF grid over the path's bounding box. Default 5.
-    pub adaptive_cells: usize,
-    /// `adaptive`: standard deviation of each Gaussian (m). Default 0.08.
-    pub adaptive_width: Real,
-    /// `adaptive`: adaptation gain `Gamma_a` (N per m/s per s). Default 300.
-    pub adaptive_gain: Real,
-    /// `adaptive`: time constant `tau_a` (s) of the forgetting term. Default 1.
-    pub adaptive_decay_time: Real,
-    /// `error_learning`: forgetting factor `f` in [0, 1] per cycle. Default 0.9.
-    pub learning_forgetting: Real,
-    /// `error_learning`: learning gain `g` per cycle (N/m, N/m, N m/rad). Default (300, 300, 2).
-    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
-    pub learning_gain: Vector3,
-    /// `error_learning`: phase bins of one cycle. Default 100.
-    pub learning_bins: usize,
-    /// `path_tunnel`: half-width `w` of the tunnel around the path (m). Default 0.02.
-    pub tunnel_width: Real,
-    /// `path_tunnel`: half-width of the tunnel in `phi` (rad). Default 0.1.
-    pub tunnel_angle: Real,
-    /// `path_tunnel`: wall stiffness (N/m, N m/rad). Default (1000, 10).
-    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
-    pub tunnel_stiffness: [Real; 2],
-    /// `path_tunnel`: wall damping on the outward speed (N s/m, N m s/rad). Default (50, 0.5).
-    #[cfg_attr(feature = "serde", serde(with = "crate::math::exact"))]
-    pub tunnel_damping: [Real; 2],
-    /// `path_tunnel`: supportive force `F_s` along the path (N). Default 5.
-    pub tunnel_support: Real,
-    /// `path_tunnel`: half-width of the moving window the nearest point is searched in,
-    /// as a fraction of the cycle around the reference phase. Default 0.05.
-    pub tunnel_window: Real,
+    /// `[controller.adaptive]`: the `adaptive` law's settings (docs/laws.md).
+    pub adaptive: AdaptiveSettings,
+    /// `[controller.error_learning]`: the `error_learning` law's settings.
+    pub error_learning: ErrorLearningSettings,
+    /// `[controller.path_tunnel]`: the `path_tunnel` law's settings.
+    pub path_tunnel: PathTunnelSettings,
+    /// `[controller.force_field]`: the `force_field` law's settings.
+    pub force_field: ForceFieldSettings,
+    /// `[controller.minimal_aan]`: the `minimal_aan` law's settings.
+    pub minimal_aan: MinimalAanSettings,
 }
 
 impl Default for ControllerConfig {
@@ -126,19 +108,11 @@ impl ControllerConfig {
             epsilon: 0.1,
             accel_filter_time: 0.0,
             weight_support: None,
-            adaptive_cells: 5,
-            adaptive_width: 0.08,
-            adaptive_gain: 300.0,
-            adaptive_decay_time: 1.0,
-            learning_forgetting: 0.9,
-            learning_gain: Vector3::new(300.0, 300.0, 2.0),
-            learning_bins: 100,
-            tunnel_width: 0.02,
-            tunnel_angle: 0.1,
-            tunnel_stiffness: [1000.0, 10.0],
-            tunnel_damping: [50.0, 0.5],
-            tunnel_support: 5.0,
-            tunnel_window: 0.05,
+            adaptive: AdaptiveSettings::default(),
+            error_learning: ErrorLearningSettings::default(),
+            path_tunnel: PathTunnelSettings::default(),
+            force_field: ForceFieldSettings::default(),
+            minimal_aan: MinimalAanSettings::default(),
         }
     }
 
@@ -224,6 +198,16 @@ impl ControllerConfig {
                 expected: "a number in (0, 1]",
             });
         }
+        if let Some(v) = self.weight_support
+            && !(v.is_finite() && v >= 0.0)
+        {
+            return Err(ConfigError {
+                section: "controller",
+                field: "weight_support",
+                value: v,
+                expected: "a finite number >= 0",
+            });
+        }
         laws::validate(self)
     }
 
@@ -251,27 +235,24 @@ impl ControllerConfig {
                 expected: "eta * dt <= 1 (an error decay rate the control period can realise)",
             });
         }
-        if self.law == ControlLaw::Adaptive && !(dt < 2.0 * self.adaptive_decay_time) {
+        if self.law == ControlLaw::Adaptive && !(dt < 2.0 * self.adaptive.decay_time) {
             return Err(ConfigError {
-                section: "controller",
-                field: "adaptive_decay_time",
-                value: self.adaptive_decay_time,
-                expected: "dt < 2 adaptive_decay_time (stable explicit Euler for the forgetting term)",
+                section: "controller.adaptive",
+                field: "decay_time",
+                value: self.adaptive.decay_time,
+                expected: "dt < 2 decay_time (stable explicit Euler for the forgetting term)",
             });
         }
         Ok(())
     }
 
-    /// The fraction `s` of the weight the law holds: `weight_support` when set, else the
-    /// law's default: 1 for `weight_support`, `error_learning` and `path_tunnel` (a weak limb
-    /// needs it from the first step), 0 for `adaptive` (its RBF model learns all the subject
-    /// lacks, the limb's weight included, as Wolbrecht et al.'s does) and for the paper's
-    /// laws (which do not use it).
+    /// The fraction `s` of the weight the law holds: `weight_support` when set (a
+    /// per-patient setting: what a therapist gives this patient), else the law's default
+    /// ([`ControlLaw::default_support`]): 1 for `weight_support`, 0 for every other law
+    /// (the paper's do not use it; the others as their sources: docs/laws.md).
     pub fn support_fraction(&self) -> Real {
-        self.weight_support.unwrap_or(match self.law {
-            ControlLaw::WeightSupport | ControlLaw::ErrorLearning | ControlLaw::PathTunnel => 1.0,
-            _ => 0.0,
-        })
+        self.weight_support
+            .unwrap_or_else(|| self.law.default_support())
     }
 
     /// Number of neurons `L` (of the explicit centres, when given).

@@ -12,8 +12,9 @@
 //! - adaptation (12): `W_dot = Proj(Gamma sigma r^T - rho Gamma W)`, integrated by one
 //!   explicit Euler step per period with the safety net `|W|_F <= W_max`.
 //!
-//! The laws the paper's is benchmarked against (`adaptive`, `error_learning`,
-//! `path_tunnel`, `weight_support`) are in [`laws`] (docs/laws.md).
+//! Each law is a type in its own file under [`laws`] (the paper's two and the laws they
+//! are benchmarked against, docs/laws.md); the controller keeps the errors, the `e_ddot`
+//! filter and the paper's network, and dispatches the command to the law.
 //!
 //! The controller never reads a clock: the caller passes the period `dt`.
 
@@ -24,83 +25,17 @@ pub mod rbf;
 mod config;
 pub use config::{ControllerConfig, FILE_ACCEL_FILTER_TIME, MAX_NEURONS, even_centres};
 
-use crate::math::{Pose, Real, Twist, Vector2, Vector3, Wrench};
+use crate::math::{Pose, Real, Twist, Vector3, Wrench};
 pub use dead_zone::{dead_zone, dead_zone_vec, scaled_dead_zone};
-pub use laws::{PATH_SAMPLES, ReferencePath};
+pub use laws::adaptive::AdaptiveSettings;
+pub use laws::error_learning::ErrorLearningSettings;
+pub use laws::force_field::ForceFieldSettings;
+pub use laws::minimal_aan::MinimalAanSettings;
+pub use laws::path::{PATH_SAMPLES, ReferencePath};
+pub use laws::path_tunnel::PathTunnelSettings;
+pub use laws::{ControlLaw, Law, MOVED_KEYS, Needs, Outputs, moved_key};
 pub use rbf::{INPUTS, NetworkInput, RbfNetwork};
 use thiserror::Error;
-
-/// Which control law [`Controller::step`] applies.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
-pub enum ControlLaw {
-    /// The bounded assist-as-needed law, eq. (10) (the default).
-    #[default]
-    Aan,
-    /// The PD-type law, eq. (23) (the paper's `K_d r_dot` read as `K_d r`, docs/scenarios.md section 4).
-    Pd,
-    /// After Wolbrecht et al. 2008: weight support, a linear PD on `e` and `r` and an RBF
-    /// model over the position adapted with a forgetting term; no dead zone, no bound.
-    Adaptive,
-    /// After Emken et al. 2007: weight support and a force learned from cycle to cycle by
-    /// gait phase, `F_{k+1} = f F_k + g e_k`.
-    ErrorLearning,
-    /// After Duschau-Wicke et al. 2010: weight support, no corrective force within a tunnel
-    /// around the path (timing free), a compliant wall outside, a force along the path.
-    PathTunnel,
-    /// Gravity compensation only, `tau0 = -s G`.
-    WeightSupport,
-}
-
-impl core::fmt::Display for ControlLaw {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl ControlLaw {
-    /// Lower-case name as used in files and on the command line.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Aan => "aan",
-            Self::Pd => "pd",
-            Self::Adaptive => "adaptive",
-            Self::ErrorLearning => "error_learning",
-            Self::PathTunnel => "path_tunnel",
-            Self::WeightSupport => "weight_support",
-        }
-    }
-
-    /// Every law, the paper's two first.
-    pub const ALL: [Self; 6] = [
-        Self::Aan,
-        Self::Pd,
-        Self::Adaptive,
-        Self::ErrorLearning,
-        Self::PathTunnel,
-        Self::WeightSupport,
-    ];
-
-    /// The law named `name` (as [`ControlLaw::name`] writes it; also its `Display`).
-    pub fn from_name(name: &str) -> Option<Self> {
-        Self::ALL.into_iter().find(|l| l.name() == name)
-    }
-
-    /// Whether the law's command indexes the desired path of one cycle
-    /// ([`Controller::set_path`]).
-    pub fn needs_path(self) -> bool {
-        matches!(
-            self,
-            Self::Adaptive | Self::ErrorLearning | Self::PathTunnel
-        )
-    }
-
-    /// Whether the law is one of the paper's (its network and adaptation (12) run).
-    pub fn is_paper(self) -> bool {
-        matches!(self, Self::Aan | Self::Pd)
-    }
-}
 
 pub use crate::ConfigError;
 
@@ -232,10 +167,8 @@ pub struct Controller {
     gravity: Wrench,
     /// One cycle of the desired path (the path-indexed laws).
     path: Option<ReferencePath>,
-    /// `adaptive`: the grid's centres (m), set with the path.
-    centres: Vec<Vector2>,
-    /// The law's memory (`adaptive`, `error_learning`).
-    law: LawState,
+    /// The law, with its memory.
+    law: laws::Active,
 }
 
 impl Controller {
@@ -245,7 +178,7 @@ impl Controller {
         let centres = config.centres();
         let network = RbfNetwork::new(&centres, &vec![config.width; centres.len()]);
         let update = vec![Wrench::zeros(); config.neurons()];
-        let rows = Self::law_rows(&config);
+        let law = laws::Active::new(&config);
         Ok(Self {
             config,
             network,
@@ -254,21 +187,8 @@ impl Controller {
             filtered_error_accel: Twist::zeros(),
             gravity: Wrench::zeros(),
             path: None,
-            centres: Vec::new(),
-            law: LawState {
-                memory: vec![Wrench::zeros(); rows],
-                ..LawState::default()
-            },
+            law,
         })
-    }
-
-    /// Rows of law memory the configuration's law keeps.
-    fn law_rows(config: &ControllerConfig) -> usize {
-        match config.law {
-            ControlLaw::Adaptive => config.adaptive_cells * config.adaptive_cells,
-            ControlLaw::ErrorLearning => config.learning_bins,
-            _ => 0,
-        }
     }
 
     /// Sets the model's gravity wrench `G` (N, N, N m) that the laws other than `aan` and
@@ -284,7 +204,7 @@ impl Controller {
     /// The paper's laws ignore it.
     pub fn set_path(&mut self, poses: &[Pose]) -> Result<(), ConfigError> {
         let path = ReferencePath::new(poses)?;
-        self.centres = laws::grid_centres(&path, self.config.adaptive_cells);
+        self.law.set_path(&self.config, &path);
         self.path = Some(path);
         Ok(())
     }
@@ -294,9 +214,12 @@ impl Controller {
         self.path.as_ref()
     }
 
-    /// The law's memory (`adaptive`: RBF weights; `error_learning`: the force by phase bin).
-    pub fn law_state(&self) -> &LawState {
-        &self.law
+    /// The law's memory (`adaptive`: RBF weights; `error_learning`: the force by phase bin;
+    /// `minimal_aan`: its gains), a copy (allocates; not for the control loop).
+    pub fn law_state(&self) -> LawState {
+        let mut s = LawState::default();
+        self.law.save(&mut s);
+        s
     }
 
     /// The configuration.
@@ -320,7 +243,7 @@ impl Controller {
             weights: self.network.weights.clone(),
             previous_error_rate: self.previous_error_rate,
             filtered_error_accel: self.filtered_error_accel,
-            law: self.law.clone(),
+            law: self.law_state(),
         }
     }
 
@@ -330,11 +253,7 @@ impl Controller {
         into.weights.extend_from_slice(&self.network.weights);
         into.previous_error_rate = self.previous_error_rate;
         into.filtered_error_accel = self.filtered_error_accel;
-        into.law.memory.clear();
-        into.law.memory.extend_from_slice(&self.law.memory);
-        into.law.bin = self.law.bin;
-        into.law.visit_error = self.law.visit_error;
-        into.law.visit_steps = self.law.visit_steps;
+        self.law.save(&mut into.law);
     }
 
     /// Restores a saved state; its weights must fit the network and be finite.
@@ -354,26 +273,8 @@ impl Controller {
         {
             return Err(StateError::NonFinite);
         }
-        let rows = self.law.memory.len();
-        let memory = &state.law.memory;
-        if !memory.is_empty() && memory.len() != rows {
-            return Err(StateError::LawShape {
-                found: memory.len(),
-                expected: rows,
-            });
-        }
-        let finite = |w: &Wrench| w.iter().all(|v| v.is_finite());
-        if !memory.iter().all(finite) || !finite(&state.law.visit_error) {
-            return Err(StateError::NonFinite);
-        }
-        if memory.is_empty() {
-            self.law.memory.fill(Wrench::zeros());
-        } else {
-            self.law.memory.copy_from_slice(memory);
-        }
-        self.law.bin = state.law.bin.filter(|&b| b < rows);
-        self.law.visit_error = state.law.visit_error;
-        self.law.visit_steps = state.law.visit_steps;
+        // the law checks its memory before it writes any
+        self.law.restore(&state.law)?;
         self.network.weights.copy_from_slice(&state.weights);
         self.previous_error_rate = state.previous_error_rate;
         self.filtered_error_accel = state.filtered_error_accel;
@@ -385,10 +286,7 @@ impl Controller {
     pub fn reset_history(&mut self) {
         self.previous_error_rate = None;
         self.filtered_error_accel = Twist::zeros();
-        // error learning does not learn from the gap: the visit in progress is dropped
-        self.law.bin = None;
-        self.law.visit_error = Wrench::zeros();
-        self.law.visit_steps = 0;
+        self.law.reset_history();
     }
 
     /// The a priori bound of Remark 5: the largest `|tau0_i|` the AAN law can ever command,
@@ -397,16 +295,10 @@ impl Controller {
     /// `z_1 = 1` caps each activation at `exp(-(1 - mu_i)^2 / (2 p_i))`.
     /// `None` for the PD-type law, whose command is not bounded.
     pub fn command_bound(&self) -> Option<Wrench> {
-        match self.config.law {
-            ControlLaw::Aan => {
-                let nn = self.config.w_max * self.network.max_activation_norm();
-                Some(self.config.kp + self.config.kd + Wrench::repeat(nn))
-            }
-            ControlLaw::WeightSupport => {
-                Some((self.gravity * self.config.support_fraction()).abs())
-            }
-            _ => None,
-        }
+        let network = self.config.w_max * self.network.max_activation_norm();
+        self.config
+            .law
+            .command_bound(&self.config, &self.gravity, network)
     }
 
     /// One control period: computes the command into `out` (caller-owned), then adapts the
@@ -452,30 +344,50 @@ impl Controller {
         if !finite(&e) || !finite(&e_dot) || !finite(&e_ddot) || !finite(&r) {
             return Err(ControlError::Overflow);
         }
-        if !c.law.is_paper() {
-            let errors = laws::Errors {
-                e,
-                e_dot,
-                e_ddot,
-                r,
-            };
-            return self.step_law(dt, measured, desired, &errors, out);
+        let needs = c.law.needs();
+        if needs.path && self.path.is_none() {
+            return Err(ControlError::NoPath(c.law.name()));
         }
-        let z: NetworkInput = [
-            1.0, e.x, e.y, e.z, e_dot.x, e_dot.y, e_dot.z, e_ddot.x, e_ddot.y, e_ddot.z,
-        ];
-        let f_hat = self.network.evaluate(&z);
-        let tau0 = match c.law {
-            ControlLaw::Aan => {
-                c.kp.component_mul(&dead_zone_vec(&e, c.gamma))
-                    + c.kd.component_mul(&dead_zone_vec(&r, c.gamma))
-                    + f_hat
-            }
-            ControlLaw::Pd => c.kp.component_mul(&e) + c.kd.component_mul(&r) + f_hat,
-            _ => unreachable!("the other laws returned above"),
+        let f_hat = if needs.network {
+            let z: NetworkInput = [
+                1.0, e.x, e.y, e.z, e_dot.x, e_dot.y, e_dot.z, e_ddot.x, e_ddot.y, e_ddot.z,
+            ];
+            self.network.evaluate(&z)
+        } else {
+            Wrench::zeros()
         };
+        let input = laws::StepInput {
+            dt,
+            config: &self.config,
+            measured,
+            desired,
+            e,
+            e_dot,
+            e_ddot,
+            r,
+            f_hat,
+            gravity: self.gravity,
+            path: self.path.as_ref(),
+        };
+        let command = self.law.step(&input)?;
+        let tau0 = command.tau0;
         if !finite(&tau0) {
             return Err(ControlError::Overflow);
+        }
+        if !needs.network {
+            self.previous_error_rate = Some(e_dot);
+            self.filtered_error_accel = e_ddot;
+            *out = ControlOutput {
+                tau0,
+                f_hat: command.f_hat,
+                error: e,
+                error_rate: e_dot,
+                error_accel: e_ddot,
+                filtered_error: r,
+                weight_norm: command.weight_norm,
+                projected: false,
+            };
+            return Ok(());
         }
         let (projected, w_sq) = self.adaptation_rate(&r);
         if !self.update.iter().all(finite) {

@@ -8,6 +8,7 @@ static ALLOC: alloc_counter::Counting = alloc_counter::Counting;
 
 mod controller;
 mod estimate;
+mod law_contract;
 mod laws;
 mod model;
 mod supervisor;

@@ -55,6 +55,7 @@ pub type OwnKeys = Vec<(String, toml::Value)>;
 pub fn split_section<'de, A, C>(
     map: A,
     own: &'static [(&'static str, Own)],
+    moved: fn(&str) -> Option<String>,
 ) -> Result<(C, OwnKeys), A::Error>
 where
     A: MapAccess<'de>,
@@ -64,6 +65,7 @@ where
     let config = C::deserialize(MapAccessDeserializer::new(Split {
         inner: map,
         own,
+        moved,
         taken: &mut taken,
     }))?;
     Ok((config, taken))
@@ -78,6 +80,11 @@ pub trait Section: Default + std::ops::DerefMut<Target = Self::Config> {
     const EXPECTING: &'static str;
     /// The section's own keys and their types.
     const OWN: &'static [(&'static str, Own)];
+    /// The sentence naming the new place of a key that moved elsewhere (`None`: it did
+    /// not); such a key is refused with it, and its line.
+    fn moved(_key: &str) -> Option<String> {
+        None
+    }
     /// Sets one of the section's own keys (one of [`Section::OWN`]) from its value.
     fn set_own<E: serde::de::Error>(&mut self, key: &str, value: toml::Value) -> Result<(), E>;
 }
@@ -100,7 +107,7 @@ where
             f.write_str(S::EXPECTING)
         }
         fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<S, A::Error> {
-            let (config, own) = split_section(map, S::OWN)?;
+            let (config, own) = split_section(map, S::OWN, S::moved)?;
             // the section's defaults for its own keys, the configuration as read
             let mut section = S::default();
             *section = config;
@@ -160,6 +167,7 @@ pub fn own_value<T: serde::de::DeserializeOwned, E: serde::de::Error>(
 struct Split<'a, A> {
     inner: A,
     own: &'static [(&'static str, Own)],
+    moved: fn(&str) -> Option<String>,
     taken: &'a mut OwnKeys,
 }
 
@@ -168,6 +176,7 @@ struct Split<'a, A> {
 struct Peek<'a, K> {
     seed: &'a mut Option<K>,
     own: &'static [(&'static str, Own)],
+    moved: fn(&str) -> Option<String>,
     taken: &'a mut Option<(String, Own)>,
 }
 
@@ -176,6 +185,9 @@ impl<'de, K: DeserializeSeed<'de>> DeserializeSeed<'de> for Peek<'_, K> {
 
     fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         let key = String::deserialize(d)?;
+        if let Some(sentence) = (self.moved)(&key) {
+            return Err(serde::de::Error::custom(sentence));
+        }
         if let Some(&(_, kind)) = self.own.iter().find(|(k, _)| *k == key) {
             *self.taken = Some((key, kind));
             return Ok(None);
@@ -200,6 +212,7 @@ impl<'de, A: MapAccess<'de>> MapAccess<'de> for Split<'_, A> {
             let peek = Peek {
                 seed: &mut seed,
                 own: self.own,
+                moved: self.moved,
                 taken: &mut taken,
             };
             match self.inner.next_key_seed(peek)? {

@@ -73,7 +73,7 @@ fn every_law_runs_and_aan_assists_more_as_needed_than_pd() {
         cycles: 2,
     };
     let rows = run_benchmark(&plan, &|| {}).unwrap();
-    assert_eq!(rows.len(), 12);
+    assert_eq!(rows.len(), 2 * ControlLaw::ALL.len());
     for r in &rows {
         assert_eq!(r.failed, None, "{} at {}", r.law, r.ability);
         assert!(r.effort_n_s.is_finite() && r.effort_n_s > 0.0, "{r:?}");

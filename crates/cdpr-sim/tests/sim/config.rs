@@ -52,6 +52,50 @@ fn unknown_key_is_named_with_its_line() {
     assert!(err.contains("cycles") || err.contains("line 1"), "{err}");
 }
 
+/// Each law's settings live in its own section `[controller.<law>]`; a key of the old flat
+/// `[controller]` is refused with one sentence naming its new place, and its line.
+#[test]
+fn law_settings_have_their_own_section_and_old_keys_name_it() {
+    let s = parse(
+        "[controller]\nlaw = \"path_tunnel\"\n[controller.path_tunnel]\nwidth = 0.03\nsupport = 2.0\n[controller.minimal_aan]\nbound = 0.04\n",
+    )
+    .unwrap();
+    assert_eq!(s.controller.path_tunnel.width, 0.03);
+    assert_eq!(s.controller.path_tunnel.support, 2.0);
+    assert_eq!(s.controller.minimal_aan.bound, 0.04);
+    assert_eq!(parse(&s.to_toml()).unwrap().controller, s.controller);
+    let err = parse("name = \"x\"\n[controller]\ntunnel_width = 0.05\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("line 3")
+            && err.contains("[controller.path_tunnel]")
+            && err.contains("`width`"),
+        "{err}"
+    );
+    for (old, law, new) in cdpr_sim::cdpr_core::controller::MOVED_KEYS {
+        let err = parse(&format!("[controller]\n{old} = 1\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(&format!("[controller.{law}]")) && err.contains(new),
+            "{err}"
+        );
+    }
+    // a section's own keys are checked as strictly, and bad values name section and key
+    let err = parse("[controller.path_tunnel]\nwidht = 0.05\n")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("widht") && err.contains("line 2"), "{err}");
+    let err = parse("[controller.error_learning]\nforgetting = 2.0\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("controller.error_learning") && err.contains("forgetting"),
+        "{err}"
+    );
+}
+
 #[test]
 fn validation_names_the_field() {
     let cases = [

@@ -136,6 +136,9 @@ impl crate::input::Section for ControllerSection {
     const EXPECTING: &'static str = "a [controller] table";
     const OWN: &'static [(&'static str, crate::input::Own)] =
         &[("initial_weights", crate::input::Own::String)];
+    fn moved(key: &str) -> Option<String> {
+        cdpr_core::controller::moved_key(key)
+    }
     fn set_own<E: serde::de::Error>(&mut self, key: &str, value: toml::Value) -> Result<(), E> {
         self.initial_weights = crate::input::own_value(key, value)?;
         Ok(())
