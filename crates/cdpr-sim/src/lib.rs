@@ -27,7 +27,7 @@ pub use engine::{
 };
 pub use formats::{input, robot_file, scenario, supervision, timeseries, weights};
 pub use studies::{
-    batch, benchmark, calibration, paper, robustness, self_calibration, sweep, workspace,
+    batch, benchmark, calibration, need, paper, robustness, self_calibration, sweep, workspace,
 };
 
 pub use cdpr_core;

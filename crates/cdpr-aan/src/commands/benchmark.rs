@@ -7,7 +7,8 @@ use crate::plot::Chart;
 use anyhow::Result;
 use cdpr_core::controller::ControlLaw;
 use cdpr_sim::benchmark::{
-    BenchmarkPlan, BenchmarkRow, LawSummary, PlanArgument, run_benchmark, run_count, summaries,
+    BenchmarkPlan, BenchmarkRow, ERROR_LIMIT_M, IdealRow, LawSummary, PlanArgument, ideal_index,
+    ideal_rows, run_benchmark, run_count, summaries,
 };
 use cdpr_sim::sweep::ParamRange;
 use clap::Args;
@@ -18,7 +19,7 @@ use std::path::{Path, PathBuf};
 #[derive(Args)]
 pub struct BenchmarkArgs {
     /// Laws, comma-separated (default every law: aan, pd, adaptive, error_learning,
-    /// path_tunnel, weight_support).
+    /// path_tunnel, weight_support, force_field, minimal_aan).
     #[arg(long, value_name = "LIST")]
     laws: Option<String>,
     /// Subjects, comma-separated: `able` (always run: the summary rows are its), `resisting`
@@ -89,15 +90,16 @@ pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
     let rows = run_benchmark(&plan, &|| bar.inc(1))?;
     bar.finish_and_clear();
     let summary = summaries(&rows, &plan.laws);
+    let ideal = ideal_rows(&plan)?;
     write_atomic(
         &out.join("leaderboard.csv"),
-        csv(&rows, &summary).as_bytes(),
+        csv(&rows, &summary, &ideal).as_bytes(),
     )?;
     write_atomic(
         &out.join("leaderboard.md"),
-        markdown(&plan, &rows, &summary, started.elapsed_s()).as_bytes(),
+        markdown(&plan, &rows, &summary, &ideal, started.elapsed_s()).as_bytes(),
     )?;
-    figures(&out, &plan, &rows, &summary)?;
+    figures(&out, &plan, &rows, &summary, &ideal)?;
     manifest::write_study(
         &out,
         &started,
@@ -114,10 +116,11 @@ pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
             ("seeds".to_string(), serde_json::json!(plan.seeds)),
             ("cycles".to_string(), serde_json::json!(plan.cycles)),
             ("summary".to_string(), serde_json::json!(summary)),
+            ("ideal".to_string(), serde_json::json!(ideal)),
         ]),
     )?;
     folder.publish_unless_interrupted()?;
-    print!("{}", table(&summary));
+    print!("{}", table(&summary, &ideal));
     println!(
         "{runs} runs in {:.1} s; leaderboard in {}",
         started.elapsed_s(),
@@ -130,12 +133,21 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.digits$}"))
 }
 
-const CSV_HEADER: &str = "row,law,subject,ability,seed,status,effort_n_s,assistance_n_s,first_cycle_assistance_n_s,rms_error_m,max_error_m,cycles_to_converge,chatter,trip,fading,as_needed_index,crosses_pd";
+const CSV_HEADER: &str = "row,law,subject,ability,seed,status,effort_n_s,assistance_n_s,first_cycle_assistance_n_s,rms_error_m,max_error_m,cycles_to_converge,chatter,trip,fading,as_needed_index,crosses_pd,need_matching,need_ratio,need_rms_n,deficit_n_s,phase_assistance_n_s,within_limit";
 
-fn csv(rows: &[BenchmarkRow], summary: &[LawSummary]) -> String {
+/// A number for the CSV: empty when not measured.
+fn num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:?}")
+    } else {
+        String::new()
+    }
+}
+
+fn csv(rows: &[BenchmarkRow], summary: &[LawSummary], ideal: &[IdealRow]) -> String {
     let mut s = format!("{CSV_HEADER}\n");
     for r in rows {
-        let _ = writeln!(
+        let _ = write!(
             s,
             "run,{},{},{},{},{},{:?},{:?},{:?},{:?},{:?},{},{},{},,,",
             r.law,
@@ -161,9 +173,31 @@ fn csv(rows: &[BenchmarkRow], summary: &[LawSummary]) -> String {
             r.chatter,
             r.trip.map_or("", |t| t.name()),
         );
+        let _ = writeln!(
+            s,
+            ",{},{},{},{},{},{}",
+            num(r.need.need_matching),
+            num(r.need.need_ratio),
+            num(r.need.need_rms_n),
+            num(r.need.deficit_n_s),
+            num(r.need.phase_assistance_n_s),
+            r.within_limit.map(|w| w.to_string()).unwrap_or_default(),
+        );
+    }
+    for r in ideal {
+        let _ = writeln!(
+            s,
+            "ideal,ideal,able,{:?},,reference,,,,,,,,,,,,{},{},{},{},{},",
+            r.ability,
+            num(r.need.need_matching),
+            num(r.need.need_ratio),
+            num(r.need.need_rms_n),
+            num(r.need.deficit_n_s),
+            num(r.need.phase_assistance_n_s),
+        );
     }
     for l in summary {
-        let _ = writeln!(
+        let _ = write!(
             s,
             "summary,{},able,,,{} of {} ran,{:?},{:?},,{:?},{:?},{},{},{},{},{},{}",
             l.law,
@@ -184,20 +218,47 @@ fn csv(rows: &[BenchmarkRow], summary: &[LawSummary]) -> String {
                 .unwrap_or_default(),
             l.crosses_pd.label(),
         );
+        let o = |v: Option<f64>| v.map(num).unwrap_or_default();
+        let _ = writeln!(
+            s,
+            ",{},{},,,{},{} of {}",
+            o(l.need_matching),
+            o(l.need_ratio),
+            o(l.phase_assistance_n_s),
+            l.within_limit,
+            l.runs
+        );
     }
     s
 }
 
-/// The summary rows as a markdown table (also printed).
-fn table(summary: &[LawSummary]) -> String {
-    let mut md = String::from(
-        "| law | as-needed index | spends more than PD | effort (N s) | assistance beyond weight support (N s) | RMS error (m) | max error (m) | cycles to converge (not converged) | fading | chatter | trips | failed |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+/// The abilities as a short list (`0, 0.1`), or `-`.
+fn abilities(v: &[f64]) -> String {
+    if v.is_empty() {
+        return "-".into();
+    }
+    v.iter()
+        .map(|a| format!("{a}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The summary rows as a markdown table (also printed), the `ideal` reference last.
+fn table(summary: &[LawSummary], ideal: &[IdealRow]) -> String {
+    let mut md = format!(
+        "| law | need-matching | need ratio | assistance, phase-averaged (N s) | within {ERROR_LIMIT_M} m | failed at | as-needed index (old) | spends more than PD | effort (N s) | assistance beyond weight support (N s) | RMS error (m) | max error (m) | cycles to converge (not converged) | fading | chatter | trips |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for l in summary {
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {:.2} | {:.3} | {:.4} | {:.4} | {} ({}) | {} | {} | {} | {} of {} |",
+            "| {} | {} | {} | {} | {} of {} | {} | {} | {} | {:.2} | {:.3} | {:.4} | {:.4} | {} ({}) | {} | {} | {} |",
             l.law,
+            opt(l.need_matching, 3),
+            opt(l.need_ratio, 3),
+            opt(l.phase_assistance_n_s, 3),
+            l.within_limit,
+            l.runs,
+            abilities(&l.failed_at),
             opt(l.as_needed_index, 3),
             l.crosses_pd.label(),
             l.effort_n_s,
@@ -209,9 +270,57 @@ fn table(summary: &[LawSummary]) -> String {
             opt(l.fading, 2),
             l.chatter,
             l.trips,
-            l.failed,
-            l.runs
         );
+    }
+    if !ideal.is_empty() {
+        // over the abilities with a deficit (at ability 1 need-matching is undefined)
+        let mean = |f: fn(&IdealRow) -> f64| {
+            let v: Vec<f64> = ideal.iter().map(f).filter(|v| v.is_finite()).collect();
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let _ = writeln!(
+            md,
+            "| ideal | {:.3} | {:.3} | {:.3} | - | - | {} | - | - | - | - | - | - | - | - | - |",
+            mean(|r| r.need.need_matching),
+            mean(|r| r.need.need_ratio),
+            mean(|r| r.need.phase_assistance_n_s),
+            opt(ideal_index(ideal), 3),
+        );
+    }
+    md
+}
+
+/// The error verdict and need-matching of every law at every ability (means over seeds).
+fn verdicts(plan: &BenchmarkPlan, rows: &[BenchmarkRow]) -> String {
+    let mut md = String::from("| law |");
+    for a in &plan.abilities {
+        let _ = write!(md, " {a} |");
+    }
+    md.push_str("\n|---|");
+    md.push_str(&"---|".repeat(plan.abilities.len()));
+    md.push('\n');
+    for &law in &plan.laws {
+        let _ = write!(md, "| {law} |");
+        for &a in &plan.abilities {
+            let mine: Vec<&BenchmarkRow> = rows
+                .iter()
+                .filter(|r| r.law == law && r.subject == "able" && (r.ability - a).abs() < 1e-9)
+                .collect();
+            if mine.iter().any(|r| r.failed.is_some()) || mine.is_empty() {
+                md.push_str(" failed |");
+                continue;
+            }
+            let n = mine.len() as f64;
+            let need = mine.iter().map(|r| r.need.need_matching).sum::<f64>() / n;
+            let rms = mine.iter().map(|r| r.rms_error_m).sum::<f64>() / n;
+            let mark = if rms <= ERROR_LIMIT_M {
+                "within"
+            } else {
+                "outside"
+            };
+            let _ = write!(md, " {need:.2}, {rms:.3} m {mark} |");
+        }
+        md.push('\n');
     }
     md
 }
@@ -251,6 +360,7 @@ fn markdown(
     plan: &BenchmarkPlan,
     rows: &[BenchmarkRow],
     summary: &[LawSummary],
+    ideal: &[IdealRow],
     seconds: f64,
 ) -> String {
     let noise = if plan.seeds.is_empty() {
@@ -262,18 +372,23 @@ fn markdown(
             plan.seeds[plan.seeds.len() - 1]
         )
     };
+    let common = summary.first().map_or(0, |l| l.common_abilities);
     let mut md = format!(
-        "# Benchmark of assistance laws\n\nEvery law on sim2's robot, gait, gains and supervisor, from nothing learned, an able subject at abilities {:?}, {} gait cycles a run, {noise}; {} runs in {seconds:.1} s. Metrics of the last cycle, means over the abilities (and seeds) of the runs that ran (docs/laws.md defines each column).\n\n",
+        "# Benchmark of assistance laws\n\nEvery law on sim2's robot, gait, gains and supervisor, from nothing learned, an able subject at abilities {:?}, {} gait cycles a run, {noise}; {} runs in {seconds:.1} s.\n\nTuning: none. Every law runs with its defaults (docs/laws.md gives each one's and its source); the laws are not tuned to a common error limit. The error limit {ERROR_LIMIT_M} m (the dead-zone width) is a verdict beside each run, not a target. Means are over the {common} abilities at which every law ran (its failed abilities named), and over seeds (docs/laws.md defines each column).\n\n",
         plan.abilities,
         plan.cycles,
         run_count(plan),
     );
-    md.push_str(&table(summary));
+    md.push_str(&table(summary, ideal));
+    md.push_str(
+        "\nNeed-matching and last-cycle RMS error by ability, against the error limit:\n\n",
+    );
+    md.push_str(&verdicts(plan, rows));
     if plan.subjects.len() > 1 {
         md.push_str("\nThe other subjects (the resisting subject once a law; a recorded wrench over the same abilities), last cycle:\n\n");
         md.push_str(&other_subjects(plan, rows));
     }
-    md.push_str("\n- as-needed index: `1 - A(0.9) / A(0.1)`, A the last cycle's assistance beyond weight support at that ability (1: none given to the able subject).\n- spends more than PD: the ability below which the law's last-cycle effort exceeds the PD law's.\n- fading: last-cycle over first-cycle assistance, mean over the runs.\n\n![assistance against ability](benchmark_assistance.png)\n\n![effort against ability](benchmark_effort.png)\n\n![error against assistance](benchmark_error_assistance.png)\n\n![ranking](benchmark_ranking.png)\n\n`leaderboard.csv` has a row per run (law, subject, ability, seed) and a summary row per law.\n");
+    md.push_str("\n- need-matching: `1 - rms(A - D) / rms(D)` of the phase-averaged cables' force A against the subject's deficit D over the last half of the cycles (1: the deficit exactly, as the `ideal` row by construction; 0: as far from it as giving nothing).\n- need ratio: `sum A.D / sum |D|^2` (1: as much as the deficit along it; below 1 under-assists).\n- assistance, phase-averaged: the phase-binned mean force beyond weight support, integrated over a cycle (zero-mean noise averages out).\n- as-needed index (old): `1 - A(0.9) / A(0.1)`, A the last cycle's assistance beyond weight support; it rewards giving nothing to the able subject, even below the deficit.\n- spends more than PD: the ability below which the law's last-cycle effort exceeds the PD law's.\n- fading: last-cycle over first-cycle assistance, mean over the runs.\n\n![assistance against error, every law and ability](benchmark_pareto.png)\n\n![assistance against ability](benchmark_assistance.png)\n\n![effort against ability](benchmark_effort.png)\n\n![error against assistance](benchmark_error_assistance.png)\n\n![ranking](benchmark_ranking.png)\n\n`leaderboard.csv` has a row per run (law, subject, ability, seed), an `ideal` row per ability and a summary row per law.\n");
     md
 }
 
@@ -306,7 +421,31 @@ fn figures(
     plan: &BenchmarkPlan,
     rows: &[BenchmarkRow],
     summary: &[LawSummary],
+    ideal: &[IdealRow],
 ) -> Result<()> {
+    let mut pareto = Chart::new(
+        "Assistance against RMS error, every law and ability (the ideal's error is not simulated: 0)",
+        "RMS position error, last cycle (m)",
+        "assistance, phase-averaged (N s)",
+    )
+    .points_only();
+    for &law in &plan.laws {
+        let pts: Vec<(f64, f64)> = rows
+            .iter()
+            .filter(|r| r.law == law && r.subject == "able" && r.failed.is_none())
+            .filter(|r| r.need.phase_assistance_n_s.is_finite())
+            .map(|r| (r.rms_error_m, r.need.phase_assistance_n_s))
+            .collect();
+        pareto = pareto.line(law.name(), pts);
+    }
+    pareto = pareto.line(
+        "ideal",
+        ideal
+            .iter()
+            .map(|r| (0.0, r.need.phase_assistance_n_s))
+            .collect(),
+    );
+    pareto.save(dir, "benchmark_pareto")?;
     let mut assistance = Chart::new(
         "Assistance beyond weight support, last cycle",
         "ability",
@@ -344,18 +483,18 @@ fn figures(
     error.save(dir, "benchmark_error_assistance")?;
     let mut ranked: Vec<&LawSummary> = summary.iter().collect();
     ranked.sort_by(|a, b| {
-        b.as_needed_index
+        b.need_matching
             .unwrap_or(f64::NEG_INFINITY)
-            .total_cmp(&a.as_needed_index.unwrap_or(f64::NEG_INFINITY))
+            .total_cmp(&a.need_matching.unwrap_or(f64::NEG_INFINITY))
     });
     let mut ranking = Chart::new(
-        "As-needed index 1 - A(0.9)/A(0.1), by rank",
+        "Need-matching over the abilities every law ran, by rank",
         "rank",
-        "as-needed index",
+        "need-matching",
     )
     .points_only();
     for (k, l) in ranked.iter().enumerate() {
-        if let Some(v) = l.as_needed_index {
+        if let Some(v) = l.need_matching {
             ranking = ranking.line(l.law.name(), vec![((k + 1) as f64, v)]);
         }
     }

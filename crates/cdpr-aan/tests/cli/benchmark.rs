@@ -34,6 +34,17 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
     );
     let md = std::fs::read_to_string(out.join("leaderboard.md")).unwrap();
     assert!(md.contains("| aan | resisting | 1 of 1 |"), "{md}");
+    // the ideal reference per ability, need-matching 1 by construction
+    let ideal: Vec<&str> = csv.lines().filter(|l| l.starts_with("ideal,")).collect();
+    assert_eq!(ideal.len(), 2, "{csv}");
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    assert_eq!(ideal[0].split(',').nth(col("need_matching")), Some("1.0"));
+    assert!(md.contains("| ideal | 1.000 |"), "{md}");
+    assert!(
+        md.contains("Tuning:") && md.contains("within 0.05 m"),
+        "{md}"
+    );
     let summary: Vec<&str> = csv.lines().filter(|l| l.starts_with("summary,")).collect();
     assert_eq!(summary.len(), 2);
     assert!(summary[0].starts_with("summary,aan,"), "{}", summary[0]);
@@ -43,6 +54,7 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
         "benchmark_effort.png",
         "benchmark_error_assistance.png",
         "benchmark_ranking.png",
+        "benchmark_pareto.png",
         "manifest.json",
     ] {
         assert!(out.join(f).exists(), "{f} missing");

@@ -3,12 +3,13 @@
 //! - [`paper`]: the paper's scenarios and its claims; [`batch`]: runs in parallel;
 //! - [`sweep`]: parameter grids; [`workspace`]: maps of the workspace;
 //! - [`robustness`]: the fault catalogue and Monte Carlo trials;
-//! - [`benchmark`]: the assistance laws side by side; [`calibration`]: a robot from a session
+//! - [`benchmark`]: the assistance laws side by side, [`need`]: their need-matching; [`calibration`]: a robot from a session
 //!   (with a pose sensor), [`self_calibration`]: from the encoders alone and one known pose.
 
 pub mod batch;
 pub mod benchmark;
 pub mod calibration;
+pub mod need;
 pub mod paper;
 pub mod robustness;
 pub mod self_calibration;

@@ -2,8 +2,8 @@
 //! supervised run, and the paper's claim in one number.
 
 use cdpr_sim::benchmark::{
-    BenchSubject, BenchmarkPlan, BenchmarkRow, Crossing, as_needed_index, crossover, run_benchmark,
-    summaries,
+    BenchSubject, BenchmarkPlan, BenchmarkRow, Crossing, NeedStats, as_needed_index,
+    common_abilities, crossover, ideal_index, ideal_rows, run_benchmark, summaries,
 };
 use cdpr_sim::cdpr_core::controller::ControlLaw;
 
@@ -22,6 +22,8 @@ fn row(law: ControlLaw, ability: f64, effort: f64, assistance: f64) -> Benchmark
         cycles_to_converge: Some(1),
         chatter: false,
         trip: None,
+        within_limit: Some(true),
+        need: NeedStats::unmeasured(),
     }
 }
 
@@ -139,4 +141,145 @@ fn resisting_and_recorded_subjects_run_beside_the_able_one() {
         .cloned()
         .collect();
     assert_eq!(summaries(&rows, &laws), summaries(&alone, &laws));
+}
+
+fn able_plan(
+    laws: Vec<ControlLaw>,
+    abilities: Vec<f64>,
+    seeds: Vec<u64>,
+    cycles: u32,
+) -> BenchmarkPlan {
+    BenchmarkPlan {
+        laws,
+        subjects: vec![BenchSubject::Able],
+        abilities,
+        seeds,
+        cycles,
+    }
+}
+
+/// The old index pays for under-assistance: the exact-deficit assistant scores 0.889 on it
+/// (below aan's 0.98), while on need-matching it is best by construction (1) and every law
+/// is below it.
+#[test]
+fn the_ideal_assistant_is_best_on_need_matching_and_the_old_index_is_not() {
+    let plan = able_plan(
+        vec![ControlLaw::Aan, ControlLaw::Pd],
+        vec![0.1, 0.9],
+        Vec::new(),
+        2,
+    );
+    let ideal = ideal_rows(&plan).unwrap();
+    for r in &ideal {
+        assert!((r.need.need_matching - 1.0).abs() < 1e-12, "{r:?}");
+        assert!((r.need.need_ratio - 1.0).abs() < 1e-12, "{r:?}");
+    }
+    // the deficit is (1 - a) W_d: A(0.1) = 9 A(0.9) (9.52 and 1.06 N s phase-averaged on
+    // sim2's gait), the old index 1 - 1/9 = 0.889
+    let index = ideal_index(&ideal).unwrap();
+    assert!((index - 8.0 / 9.0).abs() < 1e-9, "{index}");
+    assert!(
+        (ideal[0].need.phase_assistance_n_s - 9.52).abs() < 0.01,
+        "{:?}",
+        ideal[0]
+    );
+    let rows = run_benchmark(&plan, &|| {}).unwrap();
+    let s = summaries(&rows, &plan.laws);
+    let aan = s.iter().find(|l| l.law == ControlLaw::Aan).unwrap();
+    assert!(aan.as_needed_index.unwrap() > index, "{aan:?}");
+    for r in &rows {
+        assert!(r.need.need_matching < 1.0 - 1e-3, "{r:?}");
+    }
+}
+
+/// Zero-mean camera noise is not assistance: it raises PD's last-cycle assistance (|tau0|
+/// integrated) by more than 10 % at ability 0.5, its phase-averaged assistance and its
+/// need-matching by under 1 %.
+#[test]
+fn noise_is_not_assistance() {
+    let quiet = run_benchmark(
+        &able_plan(vec![ControlLaw::Pd], vec![0.5], Vec::new(), 5),
+        &|| {},
+    )
+    .unwrap()
+    .remove(0);
+    let noisy = run_benchmark(
+        &able_plan(vec![ControlLaw::Pd], vec![0.5], vec![1], 5),
+        &|| {},
+    )
+    .unwrap()
+    .remove(0);
+    assert!(
+        noisy.assistance_n_s > 1.1 * quiet.assistance_n_s,
+        "{noisy:?} {quiet:?}"
+    );
+    let change = |a: f64, b: f64| ((a - b) / b).abs();
+    let (n, q) = (noisy.need, quiet.need);
+    assert!(
+        change(n.phase_assistance_n_s, q.phase_assistance_n_s) < 0.01,
+        "{n:?} {q:?}"
+    );
+    assert!(
+        change(n.need_matching, q.need_matching) < 0.01,
+        "{n:?} {q:?}"
+    );
+}
+
+/// Means are over the same abilities for every law: a law that fails at ability 0 takes
+/// that ability out of every law's means, and its failure is named.
+#[test]
+fn means_are_over_the_abilities_every_law_ran() {
+    let mut rows = vec![
+        row(ControlLaw::Pd, 0.0, 100.0, 8.0),
+        row(ControlLaw::Pd, 0.5, 50.0, 4.0),
+        row(ControlLaw::Aan, 0.0, 130.0, 8.0),
+        row(ControlLaw::Aan, 0.5, 30.0, 6.0),
+    ];
+    rows[0].failed = Some("supervisor holding (tracking_error)".into());
+    let s = summaries(&rows, &[ControlLaw::Aan, ControlLaw::Pd]);
+    assert_eq!(
+        common_abilities(&rows, &[ControlLaw::Aan, ControlLaw::Pd]),
+        vec![0.5]
+    );
+    assert_eq!(
+        s[0].effort_n_s, 30.0,
+        "aan's mean leaves out the ability pd failed at"
+    );
+    assert_eq!(s[1].effort_n_s, 50.0);
+    assert_eq!(s[1].failed_at, vec![0.0]);
+    assert!(s[0].failed_at.is_empty());
+    assert_eq!(s[0].common_abilities, 1);
+}
+
+/// The resisting subject is carried by gains, not by the bound: PD with 3x `K_p` and 2x
+/// `K_d` carries it through the supervised run as the bounded AAN law does (docs/laws.md:
+/// 0.232 against 0.242 m RMS error); with the paper's gains PD is held.
+#[test]
+fn pd_with_higher_gains_carries_the_resisting_subject() {
+    use cdpr_sim::benchmark::{row, scenario};
+    let run = |law: ControlLaw, scale: Option<(f64, f64)>| {
+        let mut s = scenario(law, &BenchSubject::Resisting, f64::NAN, None, 5).unwrap();
+        if let Some((p, d)) = scale {
+            s.controller.config.kp *= p;
+            s.controller.config.kd *= d;
+        }
+        row(&s, cdpr_sim::run(&s, &Default::default(), &mut ()))
+    };
+    let pd = run(ControlLaw::Pd, None);
+    assert!(pd.failed.is_some(), "{pd:?}");
+    let strong = run(ControlLaw::Pd, Some((3.0, 2.0)));
+    let aan = run(ControlLaw::Aan, None);
+    assert_eq!(strong.failed, None, "{strong:?}");
+    assert_eq!(aan.failed, None, "{aan:?}");
+    assert!(
+        strong.rms_error_m < aan.rms_error_m,
+        "{} {}",
+        strong.rms_error_m,
+        aan.rms_error_m
+    );
+    assert!(
+        (strong.rms_error_m - 0.232).abs() < 0.005,
+        "{}",
+        strong.rms_error_m
+    );
 }

@@ -8,16 +8,26 @@
 //! are the able subject's. With seeds, each seed draws the camera noise of `examples/sim1-noisy.toml`
 //! (1 mm, 2 mrad, 5 mm/s) and every law gets the 5 ms `e_ddot` filter such noise needs.
 
-use crate::batch::run_batch;
-use crate::run::{RunOptions, RunSummary};
+use crate::run::RunSummary;
 use crate::{Scenario, SimError};
 use cdpr_core::controller::ControlLaw;
 use cdpr_core::math::Real;
 use cdpr_core::supervisor::FaultReason;
 use serde::Serialize;
 
+mod summary;
+pub use super::need::{NeedStats, PHASE_BINS};
+pub use summary::{
+    Crossing, IdealRow, LawSummary, as_needed_index, common_abilities, crossover, ideal_index,
+    ideal_rows, summaries,
+};
+
 /// The abilities the as-needed index compares: `1 - A(HIGH) / A(LOW)`.
 pub const INDEX_ABILITIES: (Real, Real) = (0.1, 0.9);
+
+/// The error limit a run's last-cycle RMS position error is judged against (m): the
+/// dead-zone width of the paper's law, the tunnel the summaries' convergence uses.
+pub const ERROR_LIMIT_M: Real = 0.05;
 
 /// A subject of the benchmark.
 #[derive(Clone, Debug, PartialEq)]
@@ -266,74 +276,11 @@ pub struct BenchmarkRow {
     pub chatter: bool,
     /// Whether the supervisor tripped, and why.
     pub trip: Option<FaultReason>,
-}
-
-/// One law's summary over the runs of the able subject.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct LawSummary {
-    /// The law.
-    pub law: ControlLaw,
-    /// Runs, and how many of them failed.
-    pub runs: usize,
-    /// Failed runs.
-    pub failed: usize,
-    /// Mean over the runs that ran: effort (N s).
-    pub effort_n_s: Real,
-    /// Mean: assistance beyond weight support (N s).
-    pub assistance_n_s: Real,
-    /// Mean: RMS position error (m).
-    pub rms_error_m: Real,
-    /// Largest max position error (m).
-    pub max_error_m: Real,
-    /// Mean cycles to converge over the runs that converged.
-    pub cycles_to_converge: Option<Real>,
-    /// Runs that did not converge.
-    pub not_converged: usize,
-    /// Runs that chattered.
-    pub chatter: usize,
-    /// Runs in which the supervisor tripped.
-    pub trips: usize,
-    /// Mean over the runs of last-cycle over first-cycle assistance: below 1, the
-    /// assistance faded over the run.
-    pub fading: Option<Real>,
-    /// `1 - A(0.9) / A(0.1)`, A the mean last-cycle assistance beyond weight support at that
-    /// ability (`None` when an ability is missing or A(0.1) is 0).
-    pub as_needed_index: Option<Real>,
-    /// Where the law's effort crosses PD's: the ability below which it spends more than PD
-    /// (see [`crossover`]).
-    pub crosses_pd: Crossing,
-}
-
-/// Where a law's effort crosses the PD law's over the ability sweep.
-#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
-#[serde(tag = "kind", content = "ability", rename_all = "snake_case")]
-pub enum Crossing {
-    /// It spends more than PD below this ability (interpolated), less above.
-    Below(Real),
-    /// It spends less than PD below this ability (interpolated), more above.
-    Above(Real),
-    /// It spends more than PD at every ability.
-    Always,
-    /// It never spends more than PD.
-    Never,
-    /// Another pattern (several crossings), or PD or the law missing.
-    Mixed,
-    /// The law is PD itself.
-    Reference,
-}
-
-impl Crossing {
-    /// As the tables write it.
-    pub fn label(&self) -> String {
-        match self {
-            Self::Below(a) => format!("below {a:.2}"),
-            Self::Above(a) => format!("above {a:.2}"),
-            Self::Always => "always more".into(),
-            Self::Never => "never more".into(),
-            Self::Mixed => "mixed".into(),
-            Self::Reference => "(the reference)".into(),
-        }
-    }
+    /// Whether the last-cycle RMS position error is within [`ERROR_LIMIT_M`] (`None`: failed).
+    pub within_limit: Option<bool>,
+    /// Need-matching over the last half of the cycles ([`super::need`]; NaN when not measured).
+    #[serde(flatten)]
+    pub need: NeedStats,
 }
 
 /// The scenario of one run (see the module documentation); `ability` is ignored for the
@@ -455,13 +402,28 @@ pub fn run_benchmark(
     for s in &scenarios {
         crate::run::preflight(s)?;
     }
-    let options = RunOptions::default();
-    let results = run_batch(&scenarios, &options, done);
-    Ok(scenarios
-        .iter()
-        .zip(results)
-        .map(|(s, r)| row(s, r))
-        .collect())
+    let one = |s: &Scenario| {
+        let r = super::need::run_with_need(s);
+        done();
+        match r {
+            Ok((summary, need)) => {
+                let mut row = row(s, Ok(summary));
+                if row.failed.is_none() {
+                    row.need = need;
+                }
+                row
+            }
+            Err(e) => row(s, Err(e)),
+        }
+    };
+    #[cfg(feature = "parallel")]
+    let rows = {
+        use rayon::prelude::*;
+        scenarios.par_iter().map(one).collect()
+    };
+    #[cfg(not(feature = "parallel"))]
+    let rows = scenarios.iter().map(one).collect();
+    Ok(rows)
 }
 
 /// The leaderboard row of one run of the benchmark's scenario `s`.
@@ -486,6 +448,8 @@ pub fn row(s: &Scenario, r: Result<RunSummary, SimError>) -> BenchmarkRow {
         cycles_to_converge: None,
         chatter: false,
         trip: None,
+        within_limit: None,
+        need: NeedStats::unmeasured(),
     };
     match r {
         Err(e) => row.failed = Some(e.to_string()),
@@ -499,6 +463,7 @@ pub fn row(s: &Scenario, r: Result<RunSummary, SimError>) -> BenchmarkRow {
                 row.first_assistance_n_s = first.assistance_integral;
                 row.rms_error_m = last.rms_position_error_m;
                 row.max_error_m = last.max_position_error_m;
+                row.within_limit = Some(last.rms_position_error_m <= ERROR_LIMIT_M);
             }
             if !sum.complete {
                 row.failed = Some(sum.error.unwrap_or_else(|| "incomplete".into()));
@@ -508,121 +473,10 @@ pub fn row(s: &Scenario, r: Result<RunSummary, SimError>) -> BenchmarkRow {
                     sum.supervisor.reason.map_or("", FaultReason::name)
                 ));
             }
+            if row.failed.is_some() {
+                row.within_limit = None;
+            }
         }
     }
     row
-}
-
-fn mean(v: impl Iterator<Item = Real>) -> Option<Real> {
-    let (s, n) = v.fold((0.0, 0usize), |(s, n), x| (s + x, n + 1));
-    (n > 0).then(|| s / n as Real)
-}
-
-/// The mean of `f` over `law`'s runs of the able subject that ran at `ability` (over seeds).
-fn at(
-    rows: &[BenchmarkRow],
-    law: ControlLaw,
-    ability: Real,
-    f: impl Fn(&BenchmarkRow) -> Real,
-) -> Option<Real> {
-    mean(
-        rows.iter()
-            .filter(|r| {
-                r.law == law
-                    && r.subject == "able"
-                    && (r.ability - ability).abs() < 1e-9
-                    && r.failed.is_none()
-            })
-            .map(f),
-    )
-}
-
-/// `1 - A(0.9) / A(0.1)` for `law` (see [`LawSummary::as_needed_index`]).
-pub fn as_needed_index(rows: &[BenchmarkRow], law: ControlLaw) -> Option<Real> {
-    let (lo, hi) = INDEX_ABILITIES;
-    let a_lo = at(rows, law, lo, |r| r.assistance_n_s)?;
-    let a_hi = at(rows, law, hi, |r| r.assistance_n_s)?;
-    (a_lo > 0.0).then(|| 1.0 - a_hi / a_lo)
-}
-
-/// Where `law`'s mean effort crosses PD's over the abilities both ran at: the ability
-/// (linearly interpolated) below which it spends more.
-pub fn crossover(rows: &[BenchmarkRow], law: ControlLaw) -> Crossing {
-    let mut abilities: Vec<Real> = rows
-        .iter()
-        .filter(|r| r.subject == "able")
-        .map(|r| r.ability)
-        .collect();
-    abilities.sort_by(Real::total_cmp);
-    abilities.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-    let diff: Vec<(Real, Real)> = abilities
-        .iter()
-        .filter_map(|&a| {
-            let mine = at(rows, law, a, |r| r.effort_n_s)?;
-            let pd = at(rows, ControlLaw::Pd, a, |r| r.effort_n_s)?;
-            Some((a, mine - pd))
-        })
-        .collect();
-    if law == ControlLaw::Pd {
-        return Crossing::Reference;
-    }
-    if diff.is_empty() {
-        return Crossing::Mixed;
-    }
-    let more: Vec<bool> = diff.iter().map(|(_, d)| *d > 0.0).collect();
-    if more.iter().all(|&m| m) {
-        return Crossing::Always;
-    }
-    if more.iter().all(|&m| !m) {
-        return Crossing::Never;
-    }
-    let changes = more.windows(2).filter(|w| w[0] != w[1]).count();
-    if changes == 1 {
-        let k = more.iter().position(|&m| m != more[0]).unwrap_or(1);
-        let ((a0, d0), (a1, d1)) = (diff[k - 1], diff[k]);
-        let at = a0 + (a1 - a0) * d0 / (d0 - d1);
-        return if more[0] {
-            Crossing::Below(at)
-        } else {
-            Crossing::Above(at)
-        };
-    }
-    Crossing::Mixed
-}
-
-/// One summary per law, in the plan's order, over the able subject's runs.
-pub fn summaries(rows: &[BenchmarkRow], laws: &[ControlLaw]) -> Vec<LawSummary> {
-    laws.iter()
-        .map(|&law| {
-            let mine: Vec<&BenchmarkRow> = rows
-                .iter()
-                .filter(|r| r.law == law && r.subject == "able")
-                .collect();
-            let ran: Vec<&&BenchmarkRow> = mine.iter().filter(|r| r.failed.is_none()).collect();
-            let converged: Vec<Real> = ran
-                .iter()
-                .filter_map(|r| r.cycles_to_converge.map(Real::from))
-                .collect();
-            LawSummary {
-                law,
-                runs: mine.len(),
-                failed: mine.len() - ran.len(),
-                effort_n_s: mean(ran.iter().map(|r| r.effort_n_s)).unwrap_or(Real::NAN),
-                assistance_n_s: mean(ran.iter().map(|r| r.assistance_n_s)).unwrap_or(Real::NAN),
-                rms_error_m: mean(ran.iter().map(|r| r.rms_error_m)).unwrap_or(Real::NAN),
-                max_error_m: ran.iter().map(|r| r.max_error_m).fold(Real::NAN, Real::max),
-                cycles_to_converge: mean(converged.iter().copied()),
-                not_converged: ran.len() - converged.len(),
-                chatter: mine.iter().filter(|r| r.chatter).count(),
-                trips: mine.iter().filter(|r| r.trip.is_some()).count(),
-                fading: mean(
-                    ran.iter()
-                        .filter(|r| r.first_assistance_n_s > 0.0)
-                        .map(|r| r.assistance_n_s / r.first_assistance_n_s),
-                ),
-                as_needed_index: as_needed_index(rows, law),
-                crosses_pd: crossover(rows, law),
-            }
-        })
-        .collect()
 }
