@@ -318,7 +318,12 @@ fn verdicts(plan: &BenchmarkPlan, rows: &[BenchmarkRow]) -> String {
             } else {
                 "outside"
             };
-            let _ = write!(md, " {need:.2}, {rms:.3} m {mark} |");
+            let need = if need.is_finite() {
+                format!("{need:.2}")
+            } else {
+                "-".into() // no deficit (ability 1): need-matching undefined
+            };
+            let _ = write!(md, " {need}, {rms:.3} m {mark} |");
         }
         md.push('\n');
     }

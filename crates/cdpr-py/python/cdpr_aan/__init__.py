@@ -280,8 +280,8 @@ def benchmark(
     subject, ability and seed, then a ``row == "summary"`` row per law (the able subject's:
     ``as_needed_index``, ``crosses_pd``, ``runs``, ``failed``, the means).
 
-    ``laws`` default all six (aan, pd, adaptive, error_learning, path_tunnel,
-    weight_support); ``abilities`` default 0, 0.1, ..., 1; ``subjects`` beside ``able``:
+    ``laws`` default all eight (aan, pd, adaptive, error_learning, path_tunnel,
+    weight_support, force_field, minimal_aan); ``abilities`` default 0, 0.1, ..., 1; ``subjects`` beside ``able``:
     ``"resisting"`` (run once, its ``ability`` is NaN) and ``"recorded"`` (with
     ``recording``, a CSV file ``t,fx,fy,mz`` of one gait cycle); ``seeds`` of camera noise;
     ``cycles`` 1 to 50. A failed run is a row with its reason in ``failed`` (the supervisor

@@ -65,8 +65,9 @@ class Robot:
 @final
 class Controller:
     """One control law alone, for a lab's own loop: the AAN (eq. (10)) or PD-type (eq. (23))
-    law, or ``adaptive``, ``error_learning``, ``path_tunnel``, ``weight_support``
-    (docs/laws.md)."""
+    law, or ``adaptive``, ``error_learning``, ``path_tunnel``, ``weight_support``,
+    ``force_field``, ``minimal_aan`` (docs/laws.md; each law's settings in a dict of its
+    own, e.g. ``{"law": "path_tunnel", "path_tunnel": {"width": 0.05}}``)."""
 
     def __new__(cls, config: dict[str, Any] | None = None) -> Self:
         """A controller from the keys of a scenario's ``[controller]`` section (the paper's
