@@ -38,6 +38,11 @@ pub struct BenchmarkArgs {
     /// it every run is noise-free.
     #[arg(long, value_name = "A:B")]
     seeds: Option<String>,
+    /// The scenario every run starts from (a file or a built-in name): its robot, gait,
+    /// gains, supervisor, faults and each law's `[controller.<law>]` settings; the benchmark
+    /// sets the law, the subject, the cycles and zero initial weights. Default sim2.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<String>,
     /// Gait cycles of each run, 1 to 50.
     #[arg(long, default_value_t = 5, value_name = "N")]
     cycles: u32,
@@ -61,7 +66,7 @@ fn plan(a: &BenchmarkArgs) -> Result<BenchmarkPlan> {
         None => Vec::new(),
         Some(s) => crate::commands::sim::parse_seeds(s)?.collect(),
     };
-    BenchmarkPlan::from_names(
+    let mut plan = BenchmarkPlan::from_names(
         laws.as_deref(),
         &list(&a.subjects),
         a.recording.as_deref(),
@@ -72,7 +77,13 @@ fn plan(a: &BenchmarkArgs) -> Result<BenchmarkPlan> {
     .map_err(|e| match e.argument {
         PlanArgument::Plan => anyhow::anyhow!("{e}"),
         arg => anyhow::anyhow!("--{}: {e}", arg.name()),
-    })
+    })?;
+    if let Some(name) = &a.scenario {
+        let base = cdpr_sim::Scenario::resolve(name)
+            .map_err(|e| anyhow::anyhow!("--scenario {name}: {e}"))?;
+        plan.base = Some(base);
+    }
+    Ok(plan)
 }
 
 /// `cdpr-aan benchmark ...`.
@@ -115,6 +126,10 @@ pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
             ("abilities".to_string(), serde_json::json!(plan.abilities)),
             ("seeds".to_string(), serde_json::json!(plan.seeds)),
             ("cycles".to_string(), serde_json::json!(plan.cycles)),
+            (
+                "scenario".to_string(),
+                serde_json::json!(a.scenario.as_deref().unwrap_or("sim2")),
+            ),
             ("summary".to_string(), serde_json::json!(summary)),
             ("ideal".to_string(), serde_json::json!(ideal)),
         ]),
@@ -379,7 +394,8 @@ fn markdown(
     };
     let common = summary.first().map_or(0, |l| l.common_abilities);
     let mut md = format!(
-        "# Benchmark of assistance laws\n\nEvery law on sim2's robot, gait, gains and supervisor, from nothing learned, an able subject at abilities {:?}, {} gait cycles a run, {noise}; {} runs in {seconds:.1} s.\n\nTuning: none. Every law runs with its defaults (docs/laws.md gives each one's and its source); the laws are not tuned to a common error limit. The error limit {ERROR_LIMIT_M} m (the dead-zone width) is a verdict beside each run, not a target. Means are over the {common} abilities at which every law ran (its failed abilities named), and over seeds (docs/laws.md defines each column).\n\n",
+        "# Benchmark of assistance laws\n\nEvery law on {}'s robot, gait, gains and supervisor, from nothing learned, an able subject at abilities {:?}, {} gait cycles a run, {noise}; {} runs in {seconds:.1} s.\n\nTuning: none. Every law runs with its defaults (docs/laws.md gives each one's and its source); the laws are not tuned to a common error limit. The error limit {ERROR_LIMIT_M} m (the dead-zone width) is a verdict beside each run, not a target. Means are over the {common} abilities at which every law ran (its failed abilities named), and over seeds (docs/laws.md defines each column).\n\n",
+        plan.base.as_ref().map_or("sim2", |b| b.name.as_str()),
         plan.abilities,
         plan.cycles,
         run_count(plan),

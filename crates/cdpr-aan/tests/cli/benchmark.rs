@@ -92,3 +92,49 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("`nope` is not a control law"));
 }
+
+/// `benchmark --scenario` runs on a lab's own robot (here a six-cable robot file of the
+/// examples), its gait and supervisor, and says so; a scenario that does not exist is one
+/// sentence naming it, before any file.
+#[test]
+fn benchmark_runs_on_a_scenario_with_a_robot_of_ones_own() {
+    let dir = scratch("benchmark-scenario");
+    let out = dir.join("bench");
+    let six = super::example("sim1-six-cable.toml");
+    let o = cdpr(&[
+        "benchmark",
+        "--scenario",
+        &six,
+        "--laws",
+        "aan,minimal_aan",
+        "--abilities",
+        "0.5:0.9:2",
+        "--cycles",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("leaderboard.md")).unwrap();
+    assert!(md.contains("Every law on sim1-six-cable's robot"), "{md}");
+    let csv = std::fs::read_to_string(out.join("leaderboard.csv")).unwrap();
+    assert_eq!(
+        csv.lines().filter(|l| l.starts_with("run,")).count(),
+        4,
+        "{csv}"
+    );
+    assert!(!csv.contains("failed"), "{csv}");
+    let bad = dir.join("bad");
+    let o = cdpr(&[
+        "benchmark",
+        "--scenario",
+        "no-such.toml",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--scenario no-such.toml"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!bad.exists());
+}

@@ -73,6 +73,7 @@ fn every_law_runs_and_aan_assists_more_as_needed_than_pd() {
         abilities: vec![0.1, 0.9],
         seeds: Vec::new(),
         cycles: 2,
+        base: None,
     };
     let rows = run_benchmark(&plan, &|| {}).unwrap();
     assert_eq!(rows.len(), 2 * ControlLaw::ALL.len());
@@ -114,6 +115,7 @@ fn resisting_and_recorded_subjects_run_beside_the_able_one() {
         abilities: vec![0.1, 0.9],
         seeds: Vec::new(),
         cycles: 1,
+        base: None,
     };
     assert_eq!(cdpr_sim::benchmark::run_count(&plan), 2 * (2 + 1 + 2));
     let rows = run_benchmark(&plan, &|| {}).unwrap();
@@ -155,6 +157,7 @@ fn able_plan(
         abilities,
         seeds,
         cycles,
+        base: None,
     }
 }
 

@@ -71,6 +71,10 @@ pub struct BenchmarkPlan {
     pub seeds: Vec<u64>,
     /// Gait cycles of each run.
     pub cycles: u32,
+    /// The scenario every run starts from (its robot, gait, gains, supervisor, faults and
+    /// each law's settings; the benchmark sets the law, the subject, the cycles and zero
+    /// initial weights). `None`: sim2.
+    pub base: Option<Scenario>,
 }
 
 impl Default for BenchmarkPlan {
@@ -81,6 +85,7 @@ impl Default for BenchmarkPlan {
             abilities: (0..11).map(|i| i as Real / 10.0).collect(),
             seeds: Vec::new(),
             cycles: 5,
+            base: None,
         }
     }
 }
@@ -232,6 +237,7 @@ impl BenchmarkPlan {
             abilities,
             seeds,
             cycles,
+            base: None,
         };
         let runs = run_count(&plan);
         if runs > crate::batch::MAX_RUNS {
@@ -292,7 +298,25 @@ pub fn scenario(
     seed: Option<u64>,
     cycles: u32,
 ) -> Result<Scenario, SimError> {
-    let base = Scenario::resolve("sim2")?;
+    scenario_on(
+        &Scenario::resolve("sim2")?,
+        law,
+        subject,
+        ability,
+        seed,
+        cycles,
+    )
+}
+
+/// The scenario of one run on `base` (a lab's own robot and gait; [`scenario`] is sim2's).
+pub fn scenario_on(
+    base: &Scenario,
+    law: ControlLaw,
+    subject: &BenchSubject,
+    ability: Real,
+    seed: Option<u64>,
+    cycles: u32,
+) -> Result<Scenario, SimError> {
     let who = match subject {
         BenchSubject::Able => format!("{ability:.2}"),
         BenchSubject::Resisting => "resisting".into(),
@@ -365,6 +389,10 @@ pub fn scenarios(plan: &BenchmarkPlan) -> Result<Vec<Scenario>, SimError> {
     } else {
         plan.seeds.iter().copied().map(Some).collect()
     };
+    let base = match &plan.base {
+        Some(b) => b.clone(),
+        None => Scenario::resolve("sim2")?,
+    };
     let mut out = Vec::new();
     for &law in &plan.laws {
         for subject in &plan.subjects {
@@ -375,7 +403,14 @@ pub fn scenarios(plan: &BenchmarkPlan) -> Result<Vec<Scenario>, SimError> {
             };
             for &ability in abilities {
                 for &seed in &seeds {
-                    out.push(scenario(law, subject, ability, seed, plan.cycles)?);
+                    out.push(scenario_on(
+                        &base,
+                        law,
+                        subject,
+                        ability,
+                        seed,
+                        plan.cycles,
+                    )?);
                 }
             }
         }

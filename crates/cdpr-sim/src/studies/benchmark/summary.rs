@@ -104,7 +104,16 @@ pub fn ideal_rows(plan: &BenchmarkPlan) -> Result<Vec<IdealRow>, SimError> {
     plan.abilities
         .iter()
         .map(|&ability| {
-            let s = super::scenario(
+            let sim2;
+            let base = match &plan.base {
+                Some(b) => b,
+                None => {
+                    sim2 = crate::Scenario::resolve("sim2")?;
+                    &sim2
+                }
+            };
+            let s = super::scenario_on(
+                base,
                 ControlLaw::WeightSupport,
                 &super::BenchSubject::Able,
                 ability,
