@@ -33,7 +33,7 @@ pub use laws::force_field::ForceFieldSettings;
 pub use laws::minimal_aan::MinimalAanSettings;
 pub use laws::path::{PATH_SAMPLES, ReferencePath};
 pub use laws::path_tunnel::PathTunnelSettings;
-pub use laws::{ControlLaw, Law, MOVED_KEYS, Needs, Outputs, moved_key};
+pub use laws::{ControlLaw, FreeParameter, Law, MOVED_KEYS, Needs, Outputs, moved_key};
 pub use rbf::{INPUTS, NetworkInput, RbfNetwork};
 use thiserror::Error;
 

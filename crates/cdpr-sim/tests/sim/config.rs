@@ -335,3 +335,50 @@ fn every_file_in_the_repository_loads() {
         }
     }
 }
+
+/// Every law declares the settings a fair tuning may change, with ranges: each is a real
+/// scalar key of a scenario, both ends of its range are valid settings, and the law's
+/// default lies inside it (weight support: when absent, the law's default fraction).
+#[test]
+fn every_law_declares_its_free_parameters_with_valid_ranges() {
+    use cdpr_sim::cdpr_core::controller::ControlLaw;
+    for law in ControlLaw::ALL {
+        let free = law.free_parameters();
+        assert!(!free.is_empty(), "{law}");
+        let base = Scenario::resolve("sim2")
+            .unwrap()
+            .with_values(&[(
+                "controller.law".into(),
+                toml::Value::String(law.name().into()),
+            )])
+            .unwrap();
+        let doc = toml::Table::try_from(&base).unwrap();
+        for p in free {
+            assert!(p.lo < p.hi && (!p.log || p.lo > 0.0), "{law} {p:?}");
+            for v in [p.lo, p.hi] {
+                let s = base.with_values(&[(p.key.to_string(), toml::Value::Float(v))]);
+                assert!(s.is_ok(), "{law} {} = {v}: {:?}", p.key, s.err());
+            }
+            let mut at: Option<&toml::Value> = None;
+            let mut table = &doc;
+            for part in p.key.split('.') {
+                at = table.get(part);
+                if let Some(toml::Value::Table(t)) = at {
+                    table = t;
+                }
+            }
+            let default = match at {
+                Some(v) => v
+                    .as_float()
+                    .unwrap_or_else(|| panic!("{law} {} is not a number", p.key)),
+                None if p.key == "controller.weight_support" => law.default_support(),
+                None => panic!("{law}: {} is not a key", p.key),
+            };
+            assert!(
+                default >= p.lo && default <= p.hi,
+                "{law} {}: {default} outside",
+                p.key
+            );
+        }
+    }
+}

@@ -3,7 +3,7 @@
 //! adapted by eq. (12) in the controller (Jabbari Asl & Yoon). Its settings are the
 //! `[controller]` keys themselves (`kp`, `kd`, `gamma`, the network's).
 
-use super::{Command, Law, Needs, Outputs, StepInput};
+use super::{Command, FreeParameter, Law, Needs, Outputs, StepInput, free};
 use crate::controller::{ControlError, ControllerConfig, dead_zone_vec};
 use crate::math::{Real, Wrench};
 
@@ -22,6 +22,11 @@ impl Law for Aan {
         f_hat: "the network's W^T sigma(z), eq. (7)",
         weight_norm: "|W|_F of the network's weights",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.gamma", 10.0, 1000.0, true),
+        free("controller.adaptation_gain", 1.0, 100.0, true),
+        free("controller.rho", 1e-5, 1.0, true),
+    ];
 
     fn new(_: &ControllerConfig) -> Self {
         Self

@@ -4,7 +4,10 @@
 //! `[controller.adaptive]`.
 
 use super::path::ReferencePath;
-use super::{Command, Law, Needs, Outputs, StepInput, bad, finite, non_negative, positive};
+use super::{
+    Command, FreeParameter, Law, Needs, Outputs, StepInput, bad, finite, free, non_negative,
+    positive,
+};
 use crate::controller::{ControlError, ControllerConfig, LawState, StateError};
 use crate::math::{Real, Vector2, Wrench};
 
@@ -69,6 +72,11 @@ impl Law for Adaptive {
         f_hat: "the RBF model A^T phi(q)",
         weight_norm: "|A|_F of the RBF model's weights",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.adaptive.gain", 10.0, 3000.0, true),
+        free("controller.adaptive.decay_time", 0.1, 10.0, true),
+        free("controller.weight_support", 0.0, 1.0, false),
+    ];
     /// Its RBF model learns all the subject lacks, the limb's weight included.
     const DEFAULT_SUPPORT: Real = 0.0;
 

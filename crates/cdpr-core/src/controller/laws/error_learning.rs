@@ -4,7 +4,9 @@
 //! weighting `w` that disregards errors within the natural variability `v`:
 //! `w(e) = e (1 - exp(-e^2 / (2 v^2)))` per axis. Settings: `[controller.error_learning]`.
 
-use super::{Command, Law, Needs, Outputs, StepInput, bad, finite, non_negative};
+use super::{
+    Command, FreeParameter, Law, Needs, Outputs, StepInput, bad, finite, free, non_negative,
+};
 use crate::controller::{ConfigError, ControlError, ControllerConfig, LawState, StateError};
 use crate::math::{Real, Vector3, Wrench};
 
@@ -72,6 +74,10 @@ impl Law for ErrorLearning {
         f_hat: "the learned force F_k(phase)",
         weight_norm: "|F|_F over the phase bins",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.error_learning.forgetting", 0.5, 1.0, false),
+        free("controller.weight_support", 0.0, 1.0, false),
+    ];
     /// Emken et al.'s robot held nothing but what it learned.
     const DEFAULT_SUPPORT: Real = 0.0;
 

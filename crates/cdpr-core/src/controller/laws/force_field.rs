@@ -5,7 +5,7 @@
 //! `tau0 = -s G + (k_n d + b_n v_n) n - F_t t`, and in `phi` `k_phi e_phi + b_phi e_phi_dot`
 //! around the path's `phi` at `p*`. Settings: `[controller.force_field]`.
 
-use super::{Command, Law, Needs, Outputs, StepInput, finite, non_negative};
+use super::{Command, FreeParameter, Law, Needs, Outputs, StepInput, finite, free, non_negative};
 use crate::controller::{ConfigError, ControlError, ControllerConfig};
 use crate::math::{Real, Vector2, Wrench};
 
@@ -55,6 +55,10 @@ impl Law for ForceField {
         f_hat: "zero (nothing is learned)",
         weight_norm: "zero (no memory)",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.force_field.guidance", 0.0, 20.0, false),
+        free("controller.weight_support", 0.0, 1.0, false),
+    ];
     /// ALEX compensated its own weight, not the leg's.
     const DEFAULT_SUPPORT: Real = 0.0;
 

@@ -7,7 +7,7 @@
 //! `|e_phi|` against `angle_bound` for phi. Their sensorless estimate of the subject's
 //! force (a Kalman filter) is not implemented. Settings: `[controller.minimal_aan]`.
 
-use super::{Command, Law, Needs, Outputs, StepInput, bad, finite, positive};
+use super::{Command, FreeParameter, Law, Needs, Outputs, StepInput, bad, finite, free, positive};
 use crate::controller::{ConfigError, ControlError, ControllerConfig, LawState, StateError};
 use crate::math::{Real, Wrench};
 
@@ -63,6 +63,11 @@ impl Law for MinimalAan {
         f_hat: "zero (nothing is learned as a force)",
         weight_norm: "the position gain lambda_xy",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.minimal_aan.bound", 0.005, 0.1, true),
+        free("controller.minimal_aan.adaptation_time", 0.05, 5.0, true),
+        free("controller.weight_support", 0.0, 1.0, false),
+    ];
     const DEFAULT_SUPPORT: Real = 0.0;
 
     fn new(config: &ControllerConfig) -> Self {

@@ -54,6 +54,25 @@ pub struct Outputs {
     pub weight_norm: &'static str,
 }
 
+/// A setting of a law that a tuner may change, with the range it searches (the scenario
+/// key, e.g. `controller.path_tunnel.width`; a vector key scales its x and y alike).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FreeParameter {
+    /// The scenario key.
+    pub key: &'static str,
+    /// Least value.
+    pub lo: Real,
+    /// Largest value.
+    pub hi: Real,
+    /// Searched on a log scale.
+    pub log: bool,
+}
+
+/// A free parameter (see [`FreeParameter`]).
+pub const fn free(key: &'static str, lo: Real, hi: Real, log: bool) -> FreeParameter {
+    FreeParameter { key, lo, hi, log }
+}
+
 /// Everything one step of a law reads.
 #[derive(Clone, Copy, Debug)]
 pub struct StepInput<'a> {
@@ -115,6 +134,9 @@ pub trait Law: Clone + core::fmt::Debug + Sized {
     const OUTPUTS: Outputs;
     /// The fraction `s` of the weight it holds when `weight_support` is not set.
     const DEFAULT_SUPPORT: Real = 0.0;
+    /// The settings a fair tuning may change, with their ranges (scalar keys; the default of
+    /// each lies inside its range).
+    const FREE: &'static [FreeParameter];
     /// Its memory, sized for `config` (allocates; in [`super::Controller::new`]).
     fn new(config: &ControllerConfig) -> Self;
     /// Checks its section of `config` (every law's section is checked whatever the law).
@@ -305,6 +327,11 @@ macro_rules! registry {
             /// What `f_hat` and `weight_norm` mean under the law.
             pub fn outputs(self) -> Outputs {
                 match self { $(Self::$variant => <$module::$ty as Law>::OUTPUTS,)* }
+            }
+
+            /// The settings a tuner may change, with their ranges ([`Law::FREE`]).
+            pub fn free_parameters(self) -> &'static [FreeParameter] {
+                match self { $(Self::$variant => <$module::$ty as Law>::FREE,)* }
             }
 
             /// The fraction of the weight the law holds when `weight_support` is not set.

@@ -7,7 +7,9 @@
 //! limb's: `s = 0`).
 
 use super::path::Projection;
-use super::{Command, Law, Needs, Outputs, StepInput, bad, finite, non_negative};
+use super::{
+    Command, FreeParameter, Law, Needs, Outputs, StepInput, bad, finite, free, non_negative,
+};
 use crate::controller::{ConfigError, ControlError, ControllerConfig};
 use crate::math::{Pose, Real, Twist, Vector2, Wrench};
 
@@ -140,6 +142,11 @@ impl Law for PathTunnel {
         f_hat: "zero (nothing is learned)",
         weight_norm: "zero (no memory)",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.path_tunnel.width", 0.005, 0.1, true),
+        free("controller.path_tunnel.support", 0.0, 20.0, false),
+        free("controller.weight_support", 0.0, 1.0, false),
+    ];
     const DEFAULT_SUPPORT: Real = 0.0;
 
     fn new(_: &ControllerConfig) -> Self {

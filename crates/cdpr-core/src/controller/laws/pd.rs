@@ -1,7 +1,7 @@
 //! `pd`: the paper's PD-type law (23), `tau0 = K_p e + K_d r + W^T sigma(z)`, with the same
 //! network and adaptation (12) as `aan`. Unbounded.
 
-use super::{Command, Law, Needs, Outputs, StepInput};
+use super::{Command, FreeParameter, Law, Needs, Outputs, StepInput, free};
 use crate::controller::{ControlError, ControllerConfig};
 
 /// The PD-type law (no memory of its own).
@@ -19,6 +19,10 @@ impl Law for Pd {
         f_hat: "the network's W^T sigma(z), eq. (7)",
         weight_norm: "|W|_F of the network's weights",
     };
+    const FREE: &'static [FreeParameter] = &[
+        free("controller.adaptation_gain", 1.0, 100.0, true),
+        free("controller.rho", 1e-5, 1.0, true),
+    ];
 
     fn new(_: &ControllerConfig) -> Self {
         Self

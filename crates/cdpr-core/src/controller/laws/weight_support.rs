@@ -1,7 +1,7 @@
 //! `weight_support`: gravity compensation only, `tau0 = -s G` (`s = 1` unless
 //! `weight_support` says otherwise): what every law is measured from.
 
-use super::{Command, Law, Needs, Outputs, StepInput};
+use super::{Command, FreeParameter, Law, Needs, Outputs, StepInput, free};
 use crate::controller::{ControlError, ControllerConfig};
 use crate::math::{Real, Wrench};
 
@@ -20,6 +20,7 @@ impl Law for WeightSupport {
         f_hat: "zero (nothing is learned)",
         weight_norm: "zero (no memory)",
     };
+    const FREE: &'static [FreeParameter] = &[free("controller.weight_support", 0.0, 1.0, false)];
     const DEFAULT_SUPPORT: Real = 1.0;
 
     fn new(_: &ControllerConfig) -> Self {
