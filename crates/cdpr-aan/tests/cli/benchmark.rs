@@ -34,6 +34,17 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
     );
     let md = std::fs::read_to_string(out.join("leaderboard.md")).unwrap();
     assert!(md.contains("| aan | resisting | 1 of 1 |"), "{md}");
+    // the ideal reference per ability, need-matching 1 by construction
+    let ideal: Vec<&str> = csv.lines().filter(|l| l.starts_with("ideal,")).collect();
+    assert_eq!(ideal.len(), 2, "{csv}");
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    assert_eq!(ideal[0].split(',').nth(col("need_matching")), Some("1.0"));
+    assert!(md.contains("| ideal | 1.000 |"), "{md}");
+    assert!(
+        md.contains("Tuning:") && md.contains("within 0.05 m"),
+        "{md}"
+    );
     let summary: Vec<&str> = csv.lines().filter(|l| l.starts_with("summary,")).collect();
     assert_eq!(summary.len(), 2);
     assert!(summary[0].starts_with("summary,aan,"), "{}", summary[0]);
@@ -43,6 +54,7 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
         "benchmark_effort.png",
         "benchmark_error_assistance.png",
         "benchmark_ranking.png",
+        "benchmark_pareto.png",
         "manifest.json",
     ] {
         assert!(out.join(f).exists(), "{f} missing");
@@ -79,4 +91,50 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
     let o = cdpr(&["simulate", "sim1", "--law", "nope"]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("`nope` is not a control law"));
+}
+
+/// `benchmark --scenario` runs on a lab's own robot (here a six-cable robot file of the
+/// examples), its gait and supervisor, and says so; a scenario that does not exist is one
+/// sentence naming it, before any file.
+#[test]
+fn benchmark_runs_on_a_scenario_with_a_robot_of_ones_own() {
+    let dir = scratch("benchmark-scenario");
+    let out = dir.join("bench");
+    let six = super::example("sim1-six-cable.toml");
+    let o = cdpr(&[
+        "benchmark",
+        "--scenario",
+        &six,
+        "--laws",
+        "aan,minimal_aan",
+        "--abilities",
+        "0.5:0.9:2",
+        "--cycles",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("leaderboard.md")).unwrap();
+    assert!(md.contains("Every law on sim1-six-cable's robot"), "{md}");
+    let csv = std::fs::read_to_string(out.join("leaderboard.csv")).unwrap();
+    assert_eq!(
+        csv.lines().filter(|l| l.starts_with("run,")).count(),
+        4,
+        "{csv}"
+    );
+    assert!(!csv.contains("failed"), "{csv}");
+    let bad = dir.join("bad");
+    let o = cdpr(&[
+        "benchmark",
+        "--scenario",
+        "no-such.toml",
+        "--out",
+        bad.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--scenario no-such.toml"), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert!(!bad.exists());
 }

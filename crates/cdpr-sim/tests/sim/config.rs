@@ -52,6 +52,50 @@ fn unknown_key_is_named_with_its_line() {
     assert!(err.contains("cycles") || err.contains("line 1"), "{err}");
 }
 
+/// Each law's settings live in its own section `[controller.<law>]`; a key of the old flat
+/// `[controller]` is refused with one sentence naming its new place, and its line.
+#[test]
+fn law_settings_have_their_own_section_and_old_keys_name_it() {
+    let s = parse(
+        "[controller]\nlaw = \"path_tunnel\"\n[controller.path_tunnel]\nwidth = 0.03\nsupport = 2.0\n[controller.minimal_aan]\nbound = 0.04\n",
+    )
+    .unwrap();
+    assert_eq!(s.controller.path_tunnel.width, 0.03);
+    assert_eq!(s.controller.path_tunnel.support, 2.0);
+    assert_eq!(s.controller.minimal_aan.bound, 0.04);
+    assert_eq!(parse(&s.to_toml()).unwrap().controller, s.controller);
+    let err = parse("name = \"x\"\n[controller]\ntunnel_width = 0.05\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("line 3")
+            && err.contains("[controller.path_tunnel]")
+            && err.contains("`width`"),
+        "{err}"
+    );
+    for (old, law, new) in cdpr_sim::cdpr_core::controller::MOVED_KEYS {
+        let err = parse(&format!("[controller]\n{old} = 1\n"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(&format!("[controller.{law}]")) && err.contains(new),
+            "{err}"
+        );
+    }
+    // a section's own keys are checked as strictly, and bad values name section and key
+    let err = parse("[controller.path_tunnel]\nwidht = 0.05\n")
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("widht") && err.contains("line 2"), "{err}");
+    let err = parse("[controller.error_learning]\nforgetting = 2.0\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("controller.error_learning") && err.contains("forgetting"),
+        "{err}"
+    );
+}
+
 #[test]
 fn validation_names_the_field() {
     let cases = [
@@ -288,6 +332,53 @@ fn every_file_in_the_repository_loads() {
             let s = Scenario::resolve(&f.display().to_string())
                 .unwrap_or_else(|e| panic!("{}: {e}", f.display()));
             cdpr_sim::run::preflight(&s).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        }
+    }
+}
+
+/// Every law declares the settings a fair tuning may change, with ranges: each is a real
+/// scalar key of a scenario, both ends of its range are valid settings, and the law's
+/// default lies inside it (weight support: when absent, the law's default fraction).
+#[test]
+fn every_law_declares_its_free_parameters_with_valid_ranges() {
+    use cdpr_sim::cdpr_core::controller::ControlLaw;
+    for law in ControlLaw::ALL {
+        let free = law.free_parameters();
+        assert!(!free.is_empty(), "{law}");
+        let base = Scenario::resolve("sim2")
+            .unwrap()
+            .with_values(&[(
+                "controller.law".into(),
+                toml::Value::String(law.name().into()),
+            )])
+            .unwrap();
+        let doc = toml::Table::try_from(&base).unwrap();
+        for p in free {
+            assert!(p.lo < p.hi && (!p.log || p.lo > 0.0), "{law} {p:?}");
+            for v in [p.lo, p.hi] {
+                let s = base.with_values(&[(p.key.to_string(), toml::Value::Float(v))]);
+                assert!(s.is_ok(), "{law} {} = {v}: {:?}", p.key, s.err());
+            }
+            let mut at: Option<&toml::Value> = None;
+            let mut table = &doc;
+            for part in p.key.split('.') {
+                at = table.get(part);
+                if let Some(toml::Value::Table(t)) = at {
+                    table = t;
+                }
+            }
+            let default = match at {
+                Some(v) => v
+                    .as_float()
+                    .unwrap_or_else(|| panic!("{law} {} is not a number", p.key)),
+                None if p.key == "controller.weight_support" => law.default_support(),
+                None => panic!("{law}: {} is not a key", p.key),
+            };
+            assert!(
+                default >= p.lo && default <= p.hi,
+                "{law} {}: {default} outside",
+                p.key
+            );
         }
     }
 }
