@@ -168,8 +168,14 @@ fn scenario_show_lists_every_key_the_file_accepts() {
         let keys: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
         assert!(!keys.is_empty(), "[{section}]: {err}");
         for key in keys {
-            // a section of the top level is listed as its header
-            let is_section = section.is_empty() && shown.contains(&format!("[{key}]"));
+            // a section (of the top level, or a law's within [controller]) is listed as
+            // its header
+            let header = if section.is_empty() {
+                format!("[{key}]")
+            } else {
+                format!("[{section}.{key}]")
+            };
+            let is_section = shown.contains(&header);
             assert!(
                 is_section || key_listed(&section, key),
                 "`{key}` of [{section}] missing from scenario show"

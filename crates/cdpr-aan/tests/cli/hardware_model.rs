@@ -517,3 +517,103 @@ fn calibrate_refuses_values_outside_physical_bounds() {
         assert!(!out.exists());
     }
 }
+
+/// The robot as built with swivel pulleys of 2 cm radius at its anchors, beside anchors
+/// 4 to 9 mm and attachments 3 to 3.6 mm off their drawings.
+fn with_pulleys(robot: &str) -> String {
+    let mut out = String::new();
+    let radii = [0.02, -0.02, -0.02, 0.02];
+    let mut cable = 0;
+    for line in robot.lines() {
+        out.push_str(line);
+        out.push('\n');
+        if line.starts_with("attachment") {
+            out.push_str(&format!("pulley_radius = {}\n", radii[cable]));
+            cable += 1;
+        }
+    }
+    out
+}
+
+/// The first day on a robot as built (issue 32): `serve calibration` with
+/// `--max-length-residual 0.01` against `plant --true-robot` of a robot whose anchors are
+/// 4 to 9 mm off, attachments 3 to 3.6 mm off and cables leave over 2 cm pulleys, the robot
+/// sending its pose sensor's pose beside the encoders (`--sends both`); then `calibrate` of
+/// the session folder, session.mcap alone: with the pulleys drawn, every anchor and
+/// attachment within 1 mm and the held-out residual reported; the point-anchor model on the
+/// same data calls it a misfit; from the lengths alone it names what it cannot observe.
+#[test]
+fn serve_calibration_of_a_robot_with_pulleys_then_calibrate_from_session_mcap() {
+    let dir = scratch("calibrate-pulleys");
+    let built = dir.join("built.toml");
+    std::fs::write(&built, with_pulleys(&attachments_off())).unwrap();
+    let drawn = dir.join("drawn.toml");
+    let paper = String::from_utf8(cdpr(&["robot"]).stdout).unwrap();
+    std::fs::write(&drawn, with_pulleys(&paper)).unwrap();
+    let o = cdpr(&["scenario", "show", "calibration"]);
+    let mut text = String::from_utf8(o.stdout).unwrap();
+    text = text.replacen(
+        "[sensors]\n",
+        "[sensors]\nlength_offset = [0.0, 0.005, 0.0, 0.0]\nencoder_resolution = 1e-5\n",
+        1,
+    );
+    text.push_str("\n[supervisor]\nwatchdog_periods = 50\n[faults]\nnoise_position = 2e-4\nnoise_angle = 2e-4\n");
+    let scenario = dir.join("cal.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let scenario = scenario.to_str().unwrap();
+    let plant = Plant::start(
+        scenario,
+        &["--true-robot", built.to_str().unwrap(), "--sends", "both"],
+    );
+    let session = dir.join("session");
+    let (code, s) = serve_scenario(
+        scenario,
+        &plant.addr,
+        &session,
+        &["--max-length-residual", "0.01"],
+    );
+    plant.finish();
+    assert_eq!(code, Some(0), "{s}");
+    assert_eq!(s["sends"], "pose_and_lengths", "{s}");
+    assert!(!session.join("sensors.csv").exists(), "session.mcap alone");
+    let calibrate = |robot: Option<&Path>, extra: &[&str], out: &Path| {
+        let mut args = vec![
+            "calibrate".to_string(),
+            session.display().to_string(),
+            "--out".into(),
+            out.display().to_string(),
+        ];
+        if let Some(r) = robot {
+            args.extend(["--robot".into(), r.display().to_string()]);
+        }
+        args.extend(extra.iter().map(|a| a.to_string()));
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = cdpr(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    let pulleys = dir.join("with-pulleys");
+    let stdout = calibrate(Some(&drawn), &[], &pulleys);
+    let report = calibration_json(&pulleys);
+    assert_recovered(&report);
+    assert_attachments(&report, 1e-3);
+    assert_eq!(report["warnings"], serde_json::json!([]), "{report:#}");
+    assert!(stdout.contains("held out ("), "{stdout}");
+    let v = &report["validation"];
+    assert!(v["held_out_samples"].as_u64().unwrap() >= 3000, "{v}");
+    assert!(
+        v["held_out_pose_rms_after_m"].as_f64().unwrap() < 1e-3,
+        "{v}"
+    );
+    // the robot.toml of the session folder: the paper's point anchors
+    let points = dir.join("point-anchors");
+    let stdout = calibrate(None, &[], &points);
+    assert!(stdout.contains("warning: structural misfit"), "{stdout}");
+    // lengths alone: the attachments are named as not observable, and held as drawn
+    let lengths = dir.join("lengths-only");
+    let stdout = calibrate(Some(&drawn), &["--start-pose", "-0.05,0.55,0"], &lengths);
+    assert!(
+        stdout.contains("not observable from the lengths alone"),
+        "{stdout}"
+    );
+}

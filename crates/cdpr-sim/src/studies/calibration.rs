@@ -614,6 +614,18 @@ pub(crate) fn assemble(
         robot.cables[i].attachment =
             Vector2::new(fitted[PER_CABLE * i + 3], fitted[PER_CABLE * i + 4]);
     }
+    let moved: Vec<(Real, Real)> = drawn
+        .cables
+        .iter()
+        .zip(&robot.cables)
+        .map(|(d, c)| {
+            (
+                (c.anchor - d.anchor).norm(),
+                (c.attachment - d.attachment).norm(),
+            )
+        })
+        .collect();
+    warnings.extend(crate::calibration_checks::implausible_changes(&moved));
     for e in estimates.iter().filter(|e| !e.held_as_drawn) {
         if !(e.standard_error <= OBSERVABLE_LENGTH_M) {
             warnings.push(format!(

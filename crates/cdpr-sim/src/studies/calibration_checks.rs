@@ -40,6 +40,11 @@ pub const HELD_OUT_FROM: Real = 4.0;
 /// fine encoder's step.
 pub const MISFIT_SYSTEMATIC_M: Real = 2e-5;
 
+/// How far (m) a frame built from its drawings may be off them: a fit that moves an anchor
+/// or an attachment further explains the lengths with a geometry that is not the robot's
+/// (a point anchor standing in for a pulley's moving exit point, say).
+pub const PLAUSIBLE_CHANGE_M: Real = 0.01;
+
 /// RMS residual (m) below which no misfit is called (1 um: far below any encoder).
 pub const MISFIT_FLOOR_M: Real = 1e-6;
 
@@ -230,4 +235,23 @@ pub fn quantisation_warning(fitted_rms: Real, resolution: Real) -> Option<String
             floor * 1e3
         )
     })
+}
+
+/// The warnings of points a fit moved further than [`PLAUSIBLE_CHANGE_M`] from their
+/// drawings: `moved` holds per cable the anchor's and the attachment's displacement (m).
+pub fn implausible_changes(moved: &[(Real, Real)]) -> Vec<String> {
+    let mut w = Vec::new();
+    for (i, &(anchor, attachment)) in moved.iter().enumerate() {
+        for (what, d) in [("anchor", anchor), ("attachment", attachment)] {
+            if d > PLAUSIBLE_CHANGE_M {
+                w.push(format!(
+                    "structural misfit suspected: the fit moved cable {}'s {what} {:.1} mm from its drawing, further than a frame built from drawings is off ({:.0} mm): the model may lack what the robot has (a pulley's moving exit point, another attachment), and its estimates stand in for it",
+                    i + 1,
+                    d * 1e3,
+                    PLAUSIBLE_CHANGE_M * 1e3
+                ));
+            }
+        }
+    }
+    w
 }

@@ -9,6 +9,9 @@ pub enum Sends {
     Pose,
     /// Cable lengths and length rates (winch encoders); the controller estimates the pose.
     Lengths,
+    /// Both (a pose sensor beside the encoders): the controller uses the pose and logs the
+    /// lengths beside it, which is what a calibration with a pose sensor reads.
+    Both,
 }
 
 /// Arguments of `plant`.
@@ -166,24 +169,22 @@ impl<const N: usize> RobotSide for EmulatedRobot<'_, N> {
 
     fn measure(&mut self, _k: u64, t: f64, m: &mut MeasurementPacket) -> Result<bool> {
         // the pose sensor is read when it is sent, or recorded beside the lengths
-        let measured = (self.sends == Sends::Pose || self.recorder.is_some())
+        let measured = (self.sends != Sends::Lengths || self.recorder.is_some())
             .then(|| self.emulator.measure(t))
             .flatten();
-        match self.sends {
-            Sends::Pose => {
-                if let Some(measured) = measured {
-                    m.flags |= FLAG_POSE;
-                    m.pose = measured.measurement.pose.into();
-                    m.twist = measured.measurement.velocity.into();
-                    m.robot_time_ns = (measured.valid_at * 1e9).round() as u64;
-                }
+        if self.sends != Sends::Lengths {
+            if let Some(measured) = measured {
+                m.flags |= FLAG_POSE;
+                m.pose = measured.measurement.pose.into();
+                m.twist = measured.measurement.velocity.into();
+                m.robot_time_ns = (measured.valid_at * 1e9).round() as u64;
             }
-            Sends::Lengths => {
-                let (l, rates) = self.emulator.lengths()?;
-                m.flags |= FLAG_LENGTHS;
-                m.lengths[..N].copy_from_slice(l.as_slice());
-                m.length_rates[..N].copy_from_slice(rates.as_slice());
-            }
+        }
+        if self.sends != Sends::Pose {
+            let (l, rates) = self.emulator.lengths()?;
+            m.flags |= FLAG_LENGTHS;
+            m.lengths[..N].copy_from_slice(l.as_slice());
+            m.length_rates[..N].copy_from_slice(rates.as_slice());
         }
         let load_cells = self.emulator.load_cells();
         if let Some(tensions) = load_cells {

@@ -330,6 +330,7 @@ pub(super) fn serve_n<const N: usize>(
         })
         .context("cannot start the control thread")?;
     let sends = match hello_rx.recv() {
+        Ok(flags) if flags & FLAG_POSE != 0 && flags & FLAG_LENGTHS != 0 => "pose_and_lengths",
         Ok(flags) if flags & FLAG_POSE != 0 => "pose",
         Ok(flags) if flags & FLAG_LENGTHS != 0 => "lengths",
         Ok(_) => "nothing",
