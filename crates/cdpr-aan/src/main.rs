@@ -59,13 +59,16 @@ enum Command {
     /// Emulate a robot over UDP (protocol v1, or v2 with --key) for hardware-in-the-loop
     /// tests of `serve`.
     Plant(commands::hardware::PlantArgs),
-    /// Estimate the anchors, encoder offsets and mass of the robot as built from a recorded
-    /// session (sensors.csv): the calibrated robot.toml and a report (docs/calibration.md).
+    /// Estimate the anchors, attachments, encoder offsets and mass of the robot as built from
+    /// a recorded session (serve's session.mcap, or a sensors.csv), with periods held out to
+    /// check it: the calibrated robot.toml and a report (docs/calibration.md).
     Calibrate(commands::calibrate::CalibrateArgs),
     /// Run the controller on a robot over UDP (protocol v1, or v2 with --key): session.mcap,
-    /// summary.json, weights.csv. Exit codes: 0 done, 1 refused or failed before the robot
-    /// moved, 2 held by the supervisor, 3 robot silent (watchdog), 4 robot ended early,
-    /// 5 link or clock fault, 6 logging failed, 130 interrupted.
+    /// summary.json, weights.csv, and the scenario.toml and robot.toml that made them. Exit
+    /// codes: 0 done, 1 refused or failed before the robot moved, 2 held by the supervisor,
+    /// 3 robot silent (watchdog), 4 robot ended early, 5 a fault (clock, link, approach),
+    /// 6 logging failed, 7 no pose explained the robot's cable lengths (estimation_failed),
+    /// 130 interrupted.
     Serve(commands::hardware::ServeArgs),
     /// Write a new random pre-shared key for protocol v2 (`serve --key`, `plant --key`).
     Keygen(commands::key::KeygenArgs),

@@ -11,7 +11,8 @@ pub struct ServeArgs {
     /// The robot's address, e.g. 127.0.0.1:9000.
     #[arg(long, value_name = "ADDR")]
     robot: String,
-    /// Output folder (session.mcap, summary.json); replaced only when the session ends.
+    /// Output folder (session.mcap, summary.json, weights.csv, and the scenario.toml and
+    /// robot.toml that made them); published only when the session ends.
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Gait cycles to run (default: the scenario's).
