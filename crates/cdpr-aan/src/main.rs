@@ -42,7 +42,7 @@ enum Command {
     /// Simulate one or more scenarios (built-in names or TOML files); several run in parallel.
     Simulate(commands::sim::SimulateArgs),
     /// Reproduce the paper: sim1, then sim2 and sim3 from sim1's weights, figures and report.
-    Reproduce(commands::sim::ReproduceArgs),
+    Reproduce(commands::reproduce::ReproduceArgs),
     /// Wrench-closure and controller-feasible workspace maps, with the gait path on them.
     Workspace(commands::design::WorkspaceArgs),
     /// Sweep scenario keys over a grid (in parallel) and plot last-cycle metrics.
@@ -136,7 +136,7 @@ fn main() {
         Command::Tensions(a) => commands::model::tensions(a),
         Command::Scenario { action } => commands::scenario::scenario(action),
         Command::Simulate(a) => commands::sim::simulate(a),
-        Command::Reproduce(a) => commands::sim::reproduce(a),
+        Command::Reproduce(a) => commands::reproduce::reproduce(a),
         Command::Workspace(a) => commands::design::workspace(a),
         Command::Sweep(a) => commands::design::sweep(a),
         Command::Robustness(a) => commands::safety::robustness(a),

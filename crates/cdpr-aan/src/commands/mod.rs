@@ -10,6 +10,7 @@ pub mod key;
 pub mod model;
 pub mod patients;
 pub mod progress;
+pub mod reproduce;
 pub mod safety;
 pub mod scenario;
 pub mod seeds;

@@ -23,7 +23,9 @@ use crate::SimError;
 use crate::calibration_checks::{
     Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
 };
-use crate::calibration_model::{CableModel, PER_CABLE, Pulleys, drawn_params};
+use crate::calibration_model::{
+    CableModel, PER_CABLE, PRIOR_ATTACHMENT_M, Pulleys, drawn_params, uncertainty,
+};
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
 use crate::run::{Resolved, build};
@@ -37,8 +39,7 @@ use std::fmt::Write as _;
 /// Length of the windows of the mass estimate (s).
 pub const MASS_WINDOW_S: Real = 0.1;
 
-/// A length (m) whose standard error is above this is reported as not observable.
-pub const OBSERVABLE_LENGTH_M: Real = 1e-3;
+pub use crate::calibration_model::OBSERVABLE_LENGTH_M;
 
 /// Most periods used by the geometry fit (evenly spaced over the session).
 pub const MAX_FIT_SAMPLES: usize = 20_000;
@@ -324,72 +325,6 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Geometry {
         }
         Some(j)
     }
-}
-
-/// The standard deviation of the prior on each attachment coordinate (m): the drawings'
-/// tolerance. It decides only what the lengths do not: an attachment the excitation
-/// observes is fitted to its data, one it does not stays near the drawings with a
-/// standard error of about this (and is reported as not observable).
-pub const PRIOR_ATTACHMENT_M: Real = 0.01;
-
-/// The standard errors of a fit (`s^2 (J^T J)^-1` with the prior rows in `J`), and the
-/// combinations of parameters it cannot separate: eigenvectors of the covariance whose
-/// standard error exceeds [`OBSERVABLE_LENGTH_M`], named by their largest components.
-pub(crate) fn uncertainty(
-    jacobian: &DMatrix<Real>,
-    s2: Real,
-    cables: usize,
-) -> (Vec<Real>, Vec<String>, bool) {
-    let k = PER_CABLE * cables;
-    let jtj = jacobian.transpose() * jacobian;
-    let Some(covariance) = jtj.clone().try_inverse() else {
-        return (vec![Real::INFINITY; k], Vec::new(), false);
-    };
-    let se = (0..k)
-        .map(|i| (covariance[(i, i)].max(0.0) * s2).sqrt())
-        .collect();
-    let eigen = nalgebra::SymmetricEigen::new(covariance * s2);
-    let mut combinations = Vec::new();
-    for (e, value) in eigen.eigenvalues.iter().enumerate() {
-        let sd = value.max(0.0).sqrt();
-        if !(sd > OBSERVABLE_LENGTH_M) {
-            continue;
-        }
-        let v = eigen.eigenvectors.column(e);
-        let mut parts: Vec<(usize, Real)> = (0..k).map(|i| (i, v[i])).collect();
-        parts.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-        let named: Vec<String> = parts
-            .iter()
-            .take_while(|(_, c)| c.abs() >= 0.25)
-            .take(4)
-            .map(|(i, c)| {
-                format!(
-                    "{} {}{:.2}",
-                    parameter_name(*i),
-                    if *c < 0.0 { "-" } else { "+" },
-                    c.abs()
-                )
-            })
-            .collect();
-        combinations.push(format!(
-            "cannot separate {} (they change the lengths alike; together they are known to {:.2} mm only): move the body over a wider area and turn it further",
-            named.join(", "),
-            sd * 1e3
-        ));
-    }
-    (se, combinations, true)
-}
-
-/// The name of parameter `k` of a fit ([`PER_CABLE`] a cable).
-pub(crate) fn parameter_name(k: usize) -> String {
-    let what = [
-        "anchor x",
-        "anchor y",
-        "length offset",
-        "attachment x",
-        "attachment y",
-    ][k % PER_CABLE];
-    format!("cable {} {what}", k / PER_CABLE + 1)
 }
 
 fn rms(v: &DVector<Real>) -> Real {

@@ -9,6 +9,10 @@
 use crate::robot_file::RobotFile;
 use cdpr_core::math::{Matrix3, Pose, Real, Vector2, Vector3, rotation};
 use cdpr_core::robot::pulley_cable;
+use nalgebra::DMatrix;
+
+/// A length (m) whose standard error is above this is reported as not observable.
+pub const OBSERVABLE_LENGTH_M: Real = 1e-3;
 
 /// Parameters per cable: `[A_x, A_y, o, b_x, b_y]` (m).
 pub const PER_CABLE: usize = 5;
@@ -138,4 +142,70 @@ impl CableModel<'_> {
         turn -= (turn / core::f64::consts::TAU).round() * core::f64::consts::TAU;
         self.params[PER_CABLE * i + 2] + self.pulleys.radii[i] * turn
     }
+}
+
+/// The standard deviation of the prior on each attachment coordinate (m): the drawings'
+/// tolerance. It decides only what the lengths do not: an attachment the excitation
+/// observes is fitted to its data, one it does not stays near the drawings with a
+/// standard error of about this (and is reported as not observable).
+pub const PRIOR_ATTACHMENT_M: Real = 0.01;
+
+/// The standard errors of a fit (`s^2 (J^T J)^-1` with the prior rows in `J`), and the
+/// combinations of parameters it cannot separate: eigenvectors of the covariance whose
+/// standard error exceeds [`OBSERVABLE_LENGTH_M`], named by their largest components.
+pub fn uncertainty(
+    jacobian: &DMatrix<Real>,
+    s2: Real,
+    cables: usize,
+) -> (Vec<Real>, Vec<String>, bool) {
+    let k = PER_CABLE * cables;
+    let jtj = jacobian.transpose() * jacobian;
+    let Some(covariance) = jtj.clone().try_inverse() else {
+        return (vec![Real::INFINITY; k], Vec::new(), false);
+    };
+    let se = (0..k)
+        .map(|i| (covariance[(i, i)].max(0.0) * s2).sqrt())
+        .collect();
+    let eigen = nalgebra::SymmetricEigen::new(covariance * s2);
+    let mut combinations = Vec::new();
+    for (e, value) in eigen.eigenvalues.iter().enumerate() {
+        let sd = value.max(0.0).sqrt();
+        if !(sd > OBSERVABLE_LENGTH_M) {
+            continue;
+        }
+        let v = eigen.eigenvectors.column(e);
+        let mut parts: Vec<(usize, Real)> = (0..k).map(|i| (i, v[i])).collect();
+        parts.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+        let named: Vec<String> = parts
+            .iter()
+            .take_while(|(_, c)| c.abs() >= 0.25)
+            .take(4)
+            .map(|(i, c)| {
+                format!(
+                    "{} {}{:.2}",
+                    parameter_name(*i),
+                    if *c < 0.0 { "-" } else { "+" },
+                    c.abs()
+                )
+            })
+            .collect();
+        combinations.push(format!(
+            "cannot separate {} (they change the lengths alike; together they are known to {:.2} mm only): move the body over a wider area and turn it further",
+            named.join(", "),
+            sd * 1e3
+        ));
+    }
+    (se, combinations, true)
+}
+
+/// The name of parameter `k` of a fit ([`PER_CABLE`] a cable).
+pub fn parameter_name(k: usize) -> String {
+    let what = [
+        "anchor x",
+        "anchor y",
+        "length offset",
+        "attachment x",
+        "attachment y",
+    ][k % PER_CABLE];
+    format!("cable {} {what}", k / PER_CABLE + 1)
 }

@@ -18,14 +18,13 @@
 //! of [`crate::calibration`].
 
 use crate::SimError;
-use crate::calibration::{
-    CalibrationReport, Fitted, OBSERVABLE_LENGTH_M, PRIOR_ATTACHMENT_M, SensorSample, assemble,
-    uncertainty,
-};
+use crate::calibration::{CalibrationReport, Fitted, OBSERVABLE_LENGTH_M, SensorSample, assemble};
 use crate::calibration_checks::{
     Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
 };
-use crate::calibration_model::{CableModel, PER_CABLE, Pulleys, drawn_params};
+use crate::calibration_model::{
+    CableModel, PER_CABLE, PRIOR_ATTACHMENT_M, Pulleys, drawn_params, uncertainty,
+};
 use crate::robot_file::RobotFile;
 use cdpr_core::math::{Pose, Real, Twist};
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
