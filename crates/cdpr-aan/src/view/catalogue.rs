@@ -79,6 +79,9 @@ pub(super) fn study_table(dir: &Path) -> Result<Option<Value>> {
 /// Fewest significant digits a table's numbers are shown with.
 pub(super) const TABLE_DIGITS: usize = 4;
 
+/// Most significant digits a table's numbers are shown with.
+const MAX_TABLE_DIGITS: usize = 9;
+
 /// `v` to `digits` significant digits, in its shortest form (`176.6`, not
 /// `176.58000000000473`).
 fn to_digits(v: f64, digits: usize) -> String {
@@ -89,8 +92,9 @@ fn to_digits(v: f64, digits: usize) -> String {
 }
 
 /// The numbers of a study table rounded to their meaning: each column's decimals to
-/// [`TABLE_DIGITS`] significant digits, or as many more (up to 17) as keep its distinct
-/// values distinct; whole numbers and text stay as written.
+/// [`TABLE_DIGITS`] significant digits, or as many more (up to [`MAX_TABLE_DIGITS`]) as keep
+/// its distinct values distinct (values a part in 1e9 apart count as one); whole numbers and
+/// text stay as written.
 pub(super) fn round_columns(rows: &mut [Vec<String>]) {
     let columns = rows.iter().map(Vec::len).max().unwrap_or(0);
     let decimal = |t: &str| {
@@ -109,14 +113,16 @@ pub(super) fn round_columns(rows: &mut [Vec<String>]) {
             continue;
         }
         values.sort_by(f64::total_cmp);
-        values.dedup();
-        let digits = (TABLE_DIGITS..=17)
+        // values that differ by round-off only (a part in 1e9: one law's runs summed in
+        // another order) are one value, not a reason for 14 digits
+        values.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * a.abs().max(b.abs()));
+        let digits = (TABLE_DIGITS..=MAX_TABLE_DIGITS)
             .find(|&d| {
                 let mut shown: Vec<String> = values.iter().map(|v| to_digits(*v, d)).collect();
                 shown.dedup();
                 shown.len() == values.len()
             })
-            .unwrap_or(17);
+            .unwrap_or(MAX_TABLE_DIGITS);
         for cell in rows.iter_mut().filter_map(|r| r.get_mut(j)) {
             if decimal(cell)
                 && let Ok(v) = cell.parse::<f64>()
