@@ -27,8 +27,8 @@ pub use engine::{
 };
 pub use formats::{input, robot_file, scenario, supervision, timeseries, weights};
 pub use studies::{
-    batch, benchmark, calibration, calibration_checks, calibration_model, need, paper,
-    robustness, self_calibration, sweep, workspace,
+    batch, benchmark, calibration, calibration_checks, calibration_model, need, paper, robustness,
+    self_calibration, sweep, workspace,
 };
 
 pub use cdpr_core;

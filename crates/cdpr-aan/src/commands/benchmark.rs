@@ -7,8 +7,9 @@ use crate::plot::Chart;
 use anyhow::Result;
 use cdpr_core::controller::ControlLaw;
 use cdpr_sim::benchmark::{
-    BenchmarkPlan, BenchmarkRow, ERROR_LIMIT_M, IdealRow, LawSummary, PlanArgument, ideal_index,
-    ideal_rows, run_benchmark, run_count, summaries,
+    BenchmarkPlan, BenchmarkRow, DEFAULT_BUDGET, ERROR_LIMIT_M, IdealRow, LawSummary, PlanArgument,
+    TunedCell, Tuning, ideal_index, ideal_rows, run_benchmark, run_count, summaries,
+    tune_benchmark, tuning_runs,
 };
 use cdpr_sim::sweep::ParamRange;
 use clap::Args;
@@ -46,9 +47,33 @@ pub struct BenchmarkArgs {
     /// Gait cycles of each run, 1 to 50.
     #[arg(long, default_value_t = 5, value_name = "N")]
     cycles: u32,
+    /// The RMS position error (m) every law is tuned to stay within, and each run judged
+    /// against (default the dead-zone width).
+    #[arg(long, value_name = "M", default_value_t = ERROR_LIMIT_M)]
+    error_limit: f64,
+    /// Tuning runs per law, subject and ability (every law the same; docs/laws.md, "Tuning").
+    #[arg(long, value_name = "N", default_value_t = DEFAULT_BUDGET)]
+    budget: usize,
+    /// Run every law with its scenario's settings instead of tuning it (a fast, untuned table).
+    #[arg(long)]
+    no_tune: bool,
     /// Output folder.
     #[arg(long, value_name = "DIR", default_value = "results/benchmark")]
     out: PathBuf,
+}
+
+fn tuning(a: &BenchmarkArgs) -> Result<Tuning> {
+    let t = Tuning {
+        error_limit: a.error_limit,
+        budget: a.budget,
+    };
+    if let Err(e) = (Tuning { budget: 1, ..t }).check() {
+        anyhow::bail!("--error-limit {e}");
+    }
+    if !a.no_tune {
+        t.check().map_err(|e| anyhow::anyhow!("--budget {e}"))?;
+    }
+    Ok(t)
 }
 
 fn plan(a: &BenchmarkArgs) -> Result<BenchmarkPlan> {
@@ -89,6 +114,7 @@ fn plan(a: &BenchmarkArgs) -> Result<BenchmarkPlan> {
 /// `cdpr-aan benchmark ...`.
 pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
     let plan = plan(&a)?;
+    let tuning = tuning(&a)?;
     // every scenario checked before any file is touched
     for s in cdpr_sim::benchmark::scenarios(&plan)? {
         cdpr_sim::run::preflight(&s)?;
@@ -96,10 +122,34 @@ pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
     let started = Started::now();
     let folder = OutputFolder::begin(&a.out)?;
     let out = folder.path().to_path_buf();
-    let runs = run_count(&plan);
-    let bar = crate::output::progress(runs as u64, "benchmark");
-    let rows = run_benchmark(&plan, &|| bar.inc(1))?;
-    bar.finish_and_clear();
+    let (runs, rows, tuned) = if a.no_tune {
+        let runs = run_count(&plan);
+        let bar = crate::output::progress(runs as u64, "benchmark");
+        let mut rows = run_benchmark(&plan, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        for r in &mut rows {
+            if r.within_limit.is_some() {
+                r.within_limit = Some(r.rms_error_m <= tuning.error_limit);
+            }
+        }
+        (runs, rows, None)
+    } else {
+        let most = tuning_runs(&plan, &tuning)
+            + if plan.seeds.is_empty() {
+                0
+            } else {
+                run_count(&plan)
+            };
+        let bar = crate::output::progress(most as u64, "benchmark (tuning)");
+        let count = std::sync::atomic::AtomicUsize::new(0);
+        let (cells, rows) = tune_benchmark(&plan, &tuning, &|| {
+            count.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            bar.inc(1);
+        })?;
+        bar.finish_and_clear();
+        super::benchmark_tuned::write(&out, &plan, &tuning, &cells)?;
+        (count.into_inner(), rows, Some(cells))
+    };
     let summary = summaries(&rows, &plan.laws);
     let ideal = ideal_rows(&plan)?;
     write_atomic(
@@ -108,7 +158,17 @@ pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
     )?;
     write_atomic(
         &out.join("leaderboard.md"),
-        markdown(&plan, &rows, &summary, &ideal, started.elapsed_s()).as_bytes(),
+        markdown(
+            &plan,
+            &rows,
+            &summary,
+            &ideal,
+            &tuning,
+            tuned.as_deref(),
+            runs,
+            started.elapsed_s(),
+        )
+        .as_bytes(),
     )?;
     figures(&out, &plan, &rows, &summary, &ideal)?;
     manifest::write_study(
@@ -132,10 +192,21 @@ pub fn benchmark(a: BenchmarkArgs) -> Result<()> {
             ),
             ("summary".to_string(), serde_json::json!(summary)),
             ("ideal".to_string(), serde_json::json!(ideal)),
+            (
+                "tuning".to_string(),
+                match &tuned {
+                    Some(cells) => serde_json::json!({
+                        "error_limit": tuning.error_limit,
+                        "budget": tuning.budget,
+                        "cells": cells,
+                    }),
+                    None => serde_json::json!(null),
+                },
+            ),
         ]),
     )?;
     folder.publish_unless_interrupted()?;
-    print!("{}", table(&summary, &ideal));
+    print!("{}", table(&summary, &ideal, tuning.error_limit));
     println!(
         "{runs} runs in {:.1} s; leaderboard in {}",
         started.elapsed_s(),
@@ -259,9 +330,9 @@ fn abilities(v: &[f64]) -> String {
 }
 
 /// The summary rows as a markdown table (also printed), the `ideal` reference last.
-fn table(summary: &[LawSummary], ideal: &[IdealRow]) -> String {
+fn table(summary: &[LawSummary], ideal: &[IdealRow], limit: f64) -> String {
     let mut md = format!(
-        "| law | need-matching | need ratio | assistance, phase-averaged (N s) | within {ERROR_LIMIT_M} m | failed at | as-needed index (old) | spends more than PD | effort (N s) | assistance beyond weight support (N s) | RMS error (m) | max error (m) | cycles to converge (not converged) | fading | chatter | trips |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| law | need-matching | need ratio | assistance, phase-averaged (N s) | within {limit} m | failed at | as-needed index (old) | spends more than PD | effort (N s) | assistance beyond weight support (N s) | RMS error (m) | max error (m) | cycles to converge (not converged) | fading | chatter | trips |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for l in summary {
         let _ = writeln!(
@@ -306,7 +377,7 @@ fn table(summary: &[LawSummary], ideal: &[IdealRow]) -> String {
 }
 
 /// The error verdict and need-matching of every law at every ability (means over seeds).
-fn verdicts(plan: &BenchmarkPlan, rows: &[BenchmarkRow]) -> String {
+fn verdicts(plan: &BenchmarkPlan, rows: &[BenchmarkRow], limit: f64) -> String {
     let mut md = String::from("| law |");
     for a in &plan.abilities {
         let _ = write!(md, " {a} |");
@@ -328,11 +399,7 @@ fn verdicts(plan: &BenchmarkPlan, rows: &[BenchmarkRow]) -> String {
             let n = mine.len() as f64;
             let need = mine.iter().map(|r| r.need.need_matching).sum::<f64>() / n;
             let rms = mine.iter().map(|r| r.rms_error_m).sum::<f64>() / n;
-            let mark = if rms <= ERROR_LIMIT_M {
-                "within"
-            } else {
-                "outside"
-            };
+            let mark = if rms <= limit { "within" } else { "outside" };
             let need = if need.is_finite() {
                 format!("{need:.2}")
             } else {
@@ -376,11 +443,15 @@ fn other_subjects(plan: &BenchmarkPlan, rows: &[BenchmarkRow]) -> String {
     md
 }
 
+#[allow(clippy::too_many_arguments)]
 fn markdown(
     plan: &BenchmarkPlan,
     rows: &[BenchmarkRow],
     summary: &[LawSummary],
     ideal: &[IdealRow],
+    tuning: &Tuning,
+    tuned: Option<&[TunedCell]>,
+    runs: usize,
     seconds: f64,
 ) -> String {
     let noise = if plan.seeds.is_empty() {
@@ -393,18 +464,33 @@ fn markdown(
         )
     };
     let common = summary.first().map_or(0, |l| l.common_abilities);
+    let limit = tuning.error_limit;
+    let how = match tuned {
+        Some(_) => format!(
+            "{} With seeds, each row is the tuned setting run under each seed.",
+            super::benchmark_tuned::method(tuning)
+        ),
+        None => format!(
+            "Tuning: none (`--no-tune`). Every law runs with its scenario's settings (docs/laws.md gives each one's defaults and source); the laws are not tuned to a common error limit. The error limit {limit} m is a verdict beside each run, not a target."
+        ),
+    };
     let mut md = format!(
-        "# Benchmark of assistance laws\n\nEvery law on {}'s robot, gait, gains and supervisor, from nothing learned, an able subject at abilities {:?}, {} gait cycles a run, {noise}; {} runs in {seconds:.1} s.\n\nTuning: none. Every law runs with its defaults (docs/laws.md gives each one's and its source); the laws are not tuned to a common error limit. The error limit {ERROR_LIMIT_M} m (the dead-zone width) is a verdict beside each run, not a target. Means are over the {common} abilities at which every law ran (its failed abilities named), and over seeds (docs/laws.md defines each column).\n\n",
+        "# Benchmark of assistance laws\n\nEvery law on {}'s robot, gait, gains and supervisor, from nothing learned, an able subject at abilities {:?}, {} gait cycles a run, {noise}; {runs} runs in {seconds:.1} s.\n\n{how} Means are over the {common} abilities at which every law ran (its failed abilities named), and over seeds (docs/laws.md defines each column).\n\n",
         plan.base.as_ref().map_or("sim2", |b| b.name.as_str()),
         plan.abilities,
         plan.cycles,
-        run_count(plan),
     );
-    md.push_str(&table(summary, ideal));
+    md.push_str(&table(summary, ideal, limit));
     md.push_str(
         "\nNeed-matching and last-cycle RMS error by ability, against the error limit:\n\n",
     );
-    md.push_str(&verdicts(plan, rows));
+    md.push_str(&verdicts(plan, rows, limit));
+    if let Some(cells) = tuned {
+        md.push_str(&format!(
+            "\nWhere each law's tuning met the error limit ({limit} m), by ability of the able subject:\n\n"
+        ));
+        md.push_str(&super::benchmark_tuned::table(plan, cells));
+    }
     if plan.subjects.len() > 1 {
         md.push_str("\nThe other subjects (the resisting subject once a law; a recorded wrench over the same abilities), last cycle:\n\n");
         md.push_str(&other_subjects(plan, rows));

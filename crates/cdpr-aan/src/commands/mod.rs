@@ -1,6 +1,7 @@
 //! One module per group of commands.
 
 pub mod benchmark;
+mod benchmark_tuned;
 pub mod calibrate;
 pub mod db;
 pub mod design;

@@ -18,3 +18,4 @@ mod paper;
 mod plant;
 mod safety;
 mod trajectory;
+mod tuning;

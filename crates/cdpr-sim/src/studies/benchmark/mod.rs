@@ -16,10 +16,15 @@ use cdpr_core::supervisor::FaultReason;
 use serde::Serialize;
 
 mod summary;
+mod tune;
 pub use super::need::{NeedStats, PHASE_BINS};
 pub use summary::{
     Crossing, IdealRow, LawSummary, as_needed_index, common_abilities, crossover, ideal_index,
     ideal_rows, summaries,
+};
+pub use tune::{
+    DEFAULT_BUDGET, MAX_BUDGET, MIN_STEP, TunedCell, TunedValue, Tuning, measured_row, minimise,
+    tune_benchmark, tune_cell, tuned_scenario, tuning_runs, unscale, with_absolute_paths,
 };
 
 /// The abilities the as-needed index compares: `1 - A(HIGH) / A(LOW)`.
