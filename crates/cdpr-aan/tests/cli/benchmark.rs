@@ -18,6 +18,8 @@ fn benchmark_writes_the_leaderboard_and_refuses_unknown_laws() {
         "able,resisting",
         "--cycles",
         "1",
+        "--budget",
+        "2",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -111,6 +113,8 @@ fn benchmark_runs_on_a_scenario_with_a_robot_of_ones_own() {
         "0.5:0.9:2",
         "--cycles",
         "1",
+        "--budget",
+        "2",
         "--out",
         out.to_str().unwrap(),
     ]);
@@ -137,4 +141,117 @@ fn benchmark_runs_on_a_scenario_with_a_robot_of_ones_own() {
     assert!(err.contains("--scenario no-such.toml"), "{err}");
     assert_eq!(err.lines().count(), 1, "{err}");
     assert!(!bad.exists());
+}
+
+/// A path_tunnel scenario: sim2 with the law's free settings at `width`, `support` and
+/// `weight_support`.
+fn tunnel_start(dir: &std::path::Path, name: &str, width: f64, support: f64, ws: f64) -> String {
+    let sim2 = include_str!("../../../cdpr-sim/scenarios/sim2.toml").replace(
+        "rho = 0.1\n",
+        &format!("rho = 0.1\nweight_support = {ws:?}\n"),
+    );
+    let text =
+        format!("{sim2}\n[controller.path_tunnel]\nwidth = {width:?}\nsupport = {support:?}\n");
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.display().to_string()
+}
+
+/// The summary row's need-matching of `law` in a leaderboard.csv.
+fn need_matching(csv: &str, law: &str) -> f64 {
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "need_matching").unwrap();
+    let line = csv
+        .lines()
+        .find(|l| l.starts_with(&format!("summary,{law},")))
+        .unwrap();
+    line.split(',').nth(col).unwrap().parse().unwrap()
+}
+
+/// The benchmark tunes by default: two benchmarks whose scenarios start path_tunnel from
+/// different settings give it the same tuned need-matching (within 5 %) and settings; the
+/// tuned files are complete scenarios `simulate --law` accepts; the leaderboard says how it
+/// was tuned.
+#[test]
+fn benchmark_tunes_whatever_the_starting_values_and_simulate_accepts_the_tuned_files() {
+    let dir = scratch("benchmark-tuned");
+    let run = |start: &str, out: &std::path::Path| {
+        let o = cdpr(&[
+            "benchmark",
+            "--scenario",
+            start,
+            "--laws",
+            "path_tunnel",
+            "--abilities",
+            "0.5:0.5:1",
+            "--cycles",
+            "1",
+            "--budget",
+            "5",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read_to_string(out.join("leaderboard.csv")).unwrap()
+    };
+    let (a, b) = (dir.join("a"), dir.join("b"));
+    let csv_a = run(&tunnel_start(&dir, "source.toml", 0.05, 0.0, 0.0), &a);
+    let csv_b = run(&tunnel_start(&dir, "far.toml", 0.007, 18.0, 0.9), &b);
+    let (na, nb) = (
+        need_matching(&csv_a, "path_tunnel"),
+        need_matching(&csv_b, "path_tunnel"),
+    );
+    assert!((na - nb).abs() <= 0.05 * na.abs(), "{na} against {nb}");
+    let tuned = |d: &std::path::Path| std::fs::read_to_string(d.join("tuned/tuned.csv")).unwrap();
+    assert_eq!(tuned(&a), tuned(&b));
+    let md = std::fs::read_to_string(a.join("leaderboard.md")).unwrap();
+    assert!(
+        md.contains("Tuning: every law tuned by the same")
+            && md.contains("at most 5 noise-free runs")
+            && md.contains("within 0.05 m")
+            && md.contains("| path_tunnel | able | 0.5 |"),
+        "{md}"
+    );
+    for file in ["tuned/path_tunnel.toml", "tuned/path_tunnel/able-0.50.toml"] {
+        let text = std::fs::read_to_string(a.join(file)).unwrap();
+        assert!(text.contains("[controller.path_tunnel]"), "{text}");
+        let o = cdpr(&[
+            "simulate",
+            a.join(file).to_str().unwrap(),
+            "--law",
+            "path_tunnel",
+            "--cycles",
+            "1",
+            "--summary-only",
+            "--out",
+            dir.join("sim")
+                .join(file.replace('/', "-"))
+                .to_str()
+                .unwrap(),
+        ]);
+        assert!(
+            o.status.success(),
+            "{file}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
+/// A bad error limit or budget is one sentence naming the option, before any file.
+#[test]
+fn benchmark_refuses_a_bad_error_limit_or_budget() {
+    let dir = scratch("benchmark-bad-tuning");
+    for (option, value) in [
+        ("--error-limit", "0"),
+        ("--budget", "0"),
+        ("--error-limit", "nan"),
+    ] {
+        let out = dir.join("out");
+        let o = cdpr(&["benchmark", option, value, "--out", out.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(1), "{option} {value}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(option), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(!out.exists());
+    }
 }
