@@ -275,7 +275,7 @@ def benchmark(
     cycles: int = 5,
     jobs: int | None = None,
 ):
-    """The benchmark of assistance laws, like ``cdpr-aan benchmark`` (docs/laws.md), as a
+    """The benchmark of assistance laws, like ``cdpr-aan benchmark --no-tune`` (docs/laws.md; untuned), as a
     pandas DataFrame with the rows of ``leaderboard.csv``: a ``row == "run"`` row per law,
     subject, ability and seed, then a ``row == "summary"`` row per law (the able subject's:
     ``as_needed_index``, ``crosses_pd``, ``runs``, ``failed``, the means).
