@@ -30,8 +30,8 @@ def test_benchmark_is_the_cli_leaderboard(tmp_path):
     assert list(runs[runs.failed.notna()].failed) == ["supervisor holding (outside_workspace)"]
     out = tmp_path / "bench"
     subprocess.run(
-        [BIN, "benchmark", "--no-tune", "--laws", "aan,pd", "--abilities", "0.1:0.9:2", "--subjects", "resisting",
-         "--cycles", "1", "--out", str(out)],
+        [BIN, "benchmark", "--no-tune", "--laws", "aan,pd", "--abilities", "0.1:0.9:2",
+         "--subjects", "resisting", "--cycles", "1", "--out", str(out)],
         check=True, capture_output=True,
     )
     with open(out / "leaderboard.csv", newline="") as f:

@@ -275,9 +275,9 @@ def benchmark(
     cycles: int = 5,
     jobs: int | None = None,
 ):
-    """The benchmark of assistance laws, like ``cdpr-aan benchmark --no-tune`` (docs/laws.md; untuned), as a
-    pandas DataFrame with the rows of ``leaderboard.csv``: a ``row == "run"`` row per law,
-    subject, ability and seed, then a ``row == "summary"`` row per law (the able subject's:
+    """The benchmark of assistance laws, like ``cdpr-aan benchmark --no-tune`` (docs/laws.md:
+    the laws untuned), as a pandas DataFrame with the rows of ``leaderboard.csv``: a
+    ``row == "run"`` row per law, subject, ability and seed, then a ``row == "summary"`` row per law (the able subject's:
     ``as_needed_index``, ``crosses_pd``, ``runs``, ``failed``, the means).
 
     ``laws`` default all eight (aan, pd, adaptive, error_learning, path_tunnel,
