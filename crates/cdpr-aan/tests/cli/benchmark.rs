@@ -255,3 +255,28 @@ fn benchmark_refuses_a_bad_error_limit_or_budget() {
         assert!(!out.exists());
     }
 }
+
+/// `--no-tune` keeps the fast untuned table: no `tuned/` folder, and the leaderboard says
+/// the laws ran untuned.
+#[test]
+fn benchmark_no_tune_runs_the_laws_as_set() {
+    let dir = scratch("benchmark-no-tune");
+    let out = dir.join("bench");
+    let o = cdpr(&[
+        "benchmark",
+        "--no-tune",
+        "--laws",
+        "pd",
+        "--abilities",
+        "0.5:0.5:1",
+        "--cycles",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(out.join("leaderboard.md")).unwrap();
+    assert!(md.contains("Tuning: none (`--no-tune`)"), "{md}");
+    assert!(md.contains("1 runs in"), "{md}");
+    assert!(!out.join("tuned").exists());
+}
