@@ -128,6 +128,24 @@ fn benchmark_runs_on_a_scenario_with_a_robot_of_ones_own() {
         "{csv}"
     );
     assert!(!csv.contains("failed"), "{csv}");
+    // the tuned file names the lab's robot by an absolute path: it runs from anywhere
+    let tuned = out.join("tuned/minimal_aan/able-0.90.toml");
+    let text = std::fs::read_to_string(&tuned).unwrap();
+    let robot = std::path::absolute(super::example("six-cable-robot.toml")).unwrap();
+    assert!(
+        text.contains(&format!("robot = \"{}\"", robot.display())),
+        "{text}"
+    );
+    let o = cdpr(&[
+        "simulate",
+        tuned.to_str().unwrap(),
+        "--cycles",
+        "1",
+        "--summary-only",
+        "--out",
+        dir.join("sim").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let bad = dir.join("bad");
     let o = cdpr(&[
         "benchmark",
