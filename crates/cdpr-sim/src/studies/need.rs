@@ -16,7 +16,10 @@
 //!   no assistance at all (or as far off the other way), below 0 further off;
 //! - `phase_assistance`: `sum_b |A_b - h_b| T / bins` (N s a cycle), `h_b` the part of `A_b`
 //!   along `G` clamped to `[0, |G|]` that holds the weight (the old assistance beyond weight
-//!   support, of the phase-averaged force).
+//!   support, of the phase-averaged force);
+//! - `phase_force`: `sum_b |A_b| T / bins` (N s a cycle), weight support included: the
+//!   benchmark's tuner minimises it, so that a law cannot buy its error limit with weight
+//!   support the subject did not need.
 //!
 //! The measured cycles are the last `ceil(n / 2)` of a run's `n` (from 5: the 3rd to 5th).
 
@@ -43,6 +46,10 @@ pub struct NeedStats {
     pub deficit_n_s: Real,
     /// The phase-averaged assistance beyond weight support (N s a cycle).
     pub phase_assistance_n_s: Real,
+    /// The phase-averaged force of the robot on the body, weight support included,
+    /// `sum_b |A_b| T / bins` (N s a cycle): what the tuner minimises, so that holding a
+    /// weight the subject could carry is not free.
+    pub phase_force_n_s: Real,
 }
 
 impl NeedStats {
@@ -54,6 +61,7 @@ impl NeedStats {
             need_rms_n: Real::NAN,
             deficit_n_s: Real::NAN,
             phase_assistance_n_s: Real::NAN,
+            phase_force_n_s: Real::NAN,
         }
     }
 }
@@ -119,6 +127,7 @@ impl NeedObserver<'_> {
         let g = Vector2::new(0.0, self.robot.mass * self.robot.gravity);
         let (g_norm, g_unit) = (g.norm(), g.normalize());
         let (mut ad, mut dd, mut diff, mut dsum, mut beyond, mut n) = (0.0, 0.0, 0.0, 0.0, 0.0, 0);
+        let mut force = 0.0;
         for (a, d, k) in &self.bins {
             if *k == 0 {
                 continue;
@@ -130,6 +139,7 @@ impl NeedObserver<'_> {
             dsum += d.norm();
             let hold = a.dot(&g_unit).clamp(0.0, g_norm);
             beyond += (a - g_unit * hold).norm();
+            force += a.norm();
             n += 1;
         }
         if n == 0 {
@@ -144,6 +154,7 @@ impl NeedObserver<'_> {
             need_rms_n: need_rms,
             deficit_n_s: dsum * dt,
             phase_assistance_n_s: beyond * dt,
+            phase_force_n_s: force * dt,
         }
     }
 }

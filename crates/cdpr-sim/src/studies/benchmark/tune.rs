@@ -1,7 +1,8 @@
 //! Fair tuning (docs/laws.md, "Tuning"): every law tuned by one and the same optimiser
 //! over its declared free parameters ([`ControlLaw::free_parameters`]) with the same
 //! budget of runs, at each subject and ability of the plan, to the least phase-averaged
-//! assistance that keeps the last cycle's RMS error within the error limit, or, where no
+//! force on the body (weight support included: [`crate::need::NeedStats::phase_force_n_s`])
+//! that keeps the last cycle's RMS error within the error limit, or, where no
 //! setting the search tried meets it, to the least error.
 //!
 //! The optimiser works in the scaled cube `[0, 1]^d` (a parameter declared `log` maps as
@@ -113,10 +114,13 @@ fn score(r: &BenchmarkRow, limit: Real) -> Score {
         return (2, 0.0);
     }
     if r.rms_error_m <= limit {
-        let a = if r.need.phase_assistance_n_s.is_finite() {
-            r.need.phase_assistance_n_s
+        // the whole force on the body, weight support included: holding a weight the
+        // subject could carry is assistance too (minimising the assistance beyond weight
+        // support made it free, and gave three laws need-matching near -3 at ability 0.9)
+        let a = if r.need.phase_force_n_s.is_finite() {
+            r.need.phase_force_n_s
         } else {
-            r.assistance_n_s
+            r.effort_n_s
         };
         (0, a)
     } else {
