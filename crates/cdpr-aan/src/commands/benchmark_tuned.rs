@@ -65,7 +65,7 @@ pub fn write(dir: &Path, plan: &BenchmarkPlan, tuning: &Tuning, cells: &[TunedCe
         std::fs::create_dir_all(&folder)
             .with_context(|| format!("cannot create {}", folder.display()))?;
         let mut header = format!(
-            "# {law} tuned by `cdpr-aan benchmark` (docs/laws.md, \"Tuning\"): the least phase-averaged\n# assistance that keeps the last cycle's RMS error within {} m, {} runs at most per\n# subject and ability. Settings by subject and ability (the files in tuned/{law}/):\n",
+            "# {law} tuned by `cdpr-aan benchmark` (docs/laws.md, \"Tuning\"): the least phase-averaged\n# force on the body (weight support included) that keeps the last cycle's RMS error within {} m, {} runs at most per\n# subject and ability. Settings by subject and ability (the files in tuned/{law}/):\n",
             tuning.error_limit, tuning.budget
         );
         for c in &mine {
@@ -153,7 +153,7 @@ fn list(v: &[f64]) -> String {
 /// The leaderboard's tuning paragraph.
 pub fn method(tuning: &Tuning) -> String {
     format!(
-        "Tuning: every law tuned by the same deterministic optimiser over its declared free parameters and ranges (`Law::FREE`; docs/laws.md), in the scaled space (log where a range spans decades): a grid of g^d points with both ends of every range (g the largest with g^d <= {half}), then a compass search from the grid's best point (a step up and down each axis, halved from half the grid spacing when no step improves, down to {MIN_STEP}), at most {budget} noise-free runs per law, subject and ability, every law the same budget. The target at each ability: the least phase-averaged assistance that keeps the last cycle's RMS error within {limit} m; where no setting tried meets it, the setting of least error (`closest` below). The search never starts from the scenario's values. The tuned settings are in `tuned/<law>.toml` and `tuned/<law>/<subject>-<ability>.toml` (complete scenarios for `cdpr-aan simulate`), and `tuned/tuned.csv`.",
+        "Tuning: every law tuned by the same deterministic optimiser over its declared free parameters and ranges (`Law::FREE`; docs/laws.md), in the scaled space (log where a range spans decades): a grid of g^d points with both ends of every range (g the largest with g^d <= {half}), then a compass search from the grid's best point (a step up and down each axis, halved from half the grid spacing when no step improves, down to {MIN_STEP}), at most {budget} noise-free runs per law, subject and ability, every law the same budget. The target at each ability: the least phase-averaged force on the body, weight support included, that keeps the last cycle's RMS error within {limit} m; where no setting tried meets it, the setting of least error (`closest` below). The search never starts from the scenario's values. The tuned settings are in `tuned/<law>.toml` and `tuned/<law>/<subject>-<ability>.toml` (complete scenarios for `cdpr-aan simulate`), and `tuned/tuned.csv`.",
         half = (tuning.budget / 2).max(1),
         budget = tuning.budget,
         limit = tuning.error_limit,
