@@ -140,13 +140,9 @@ fn assert_recovered(report: &serde_json::Value) {
     assert!((m / 6.48 - 1.0).abs() < 0.02, "mass {m}");
 }
 
-/// `simulate calibration` of the robot as built (`[faults] true_robot`, a 5 mm encoder
-/// offset on cable 2) writes sensors.csv, and `calibrate` recovers the robot from it and
-/// writes the calibrated robot file, which `simulate` reads back.
-#[test]
-fn simulate_then_calibrate_recovers_the_robot_as_built() {
-    let dir = scratch("calibrate-sim");
-    std::fs::write(dir.join("built.toml"), AS_BUILT).unwrap();
+/// The built-in `calibration` with 10 um encoders and a 5 mm offset on cable 2, `extra`
+/// appended (its `[faults]`, `[supervisor]`), written to `dir/cal.toml`.
+fn calibration_scenario(dir: &Path, extra: &str) -> PathBuf {
     let o = cdpr(&["scenario", "show", "calibration"]);
     let mut text = String::from_utf8(o.stdout).unwrap();
     // the first [sensors] table is the file's own (the rest of the print is comments)
@@ -155,9 +151,14 @@ fn simulate_then_calibrate_recovers_the_robot_as_built() {
         "[sensors]\nlength_offset = [0.0, 0.005, 0.0, 0.0]\nencoder_resolution = 1e-5\n",
         1,
     );
-    text.push_str("\n[faults]\ntrue_robot = \"built.toml\"\nnoise_position = 2e-4\n");
+    text.push_str(extra);
     let scenario = dir.join("cal.toml");
     std::fs::write(&scenario, text).unwrap();
+    scenario
+}
+
+/// `simulate SCENARIO --summary-only` into `dir/run`, which it returns.
+fn simulate_calibration(dir: &Path, scenario: &Path) -> PathBuf {
     let run = dir.join("run");
     let o = cdpr(&[
         "simulate",
@@ -167,6 +168,21 @@ fn simulate_then_calibrate_recovers_the_robot_as_built() {
         run.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run
+}
+
+/// `simulate calibration` of the robot as built (`[faults] true_robot`, a 5 mm encoder
+/// offset on cable 2) writes sensors.csv, and `calibrate` recovers the robot from it and
+/// writes the calibrated robot file, which `simulate` reads back.
+#[test]
+fn simulate_then_calibrate_recovers_the_robot_as_built() {
+    let dir = scratch("calibrate-sim");
+    std::fs::write(dir.join("built.toml"), AS_BUILT).unwrap();
+    let scenario = calibration_scenario(
+        &dir,
+        "\n[faults]\ntrue_robot = \"built.toml\"\nnoise_position = 2e-4\n",
+    );
+    let run = simulate_calibration(&dir, &scenario);
     assert!(run.join("sensors.csv").is_file());
     assert!(run.join("true_robot.toml").is_file());
     let out = dir.join("calibrated");
@@ -218,16 +234,7 @@ fn serve_calibration_against_a_true_robot_then_calibrate() {
     let dir = scratch("calibrate-serve");
     let built = dir.join("built.toml");
     std::fs::write(&built, AS_BUILT).unwrap();
-    let o = cdpr(&["scenario", "show", "calibration"]);
-    let mut text = String::from_utf8(o.stdout).unwrap();
-    text = text.replacen(
-        "[sensors]\n",
-        "[sensors]\nlength_offset = [0.0, 0.005, 0.0, 0.0]\nencoder_resolution = 1e-5\n",
-        1,
-    );
-    text.push_str("\n[supervisor]\nwatchdog_periods = 50\n");
-    let scenario = dir.join("cal.toml");
-    std::fs::write(&scenario, text).unwrap();
+    let scenario = calibration_scenario(&dir, "\n[supervisor]\nwatchdog_periods = 50\n");
     let scenario = scenario.to_str().unwrap();
     let record = dir.join("sensors.csv");
     let plant = Plant::start(
@@ -417,25 +424,11 @@ fn assert_attachments(report: &serde_json::Value, tolerance: f64) {
 fn calibration_fits_the_attachments_with_a_pose_sensor_and_warns_without_one() {
     let dir = scratch("calibrate-misfit");
     std::fs::write(dir.join("built.toml"), attachments_off()).unwrap();
-    let o = cdpr(&["scenario", "show", "calibration"]);
-    let mut text = String::from_utf8(o.stdout).unwrap();
-    text = text.replacen(
-        "[sensors]\n",
-        "[sensors]\nlength_offset = [0.0, 0.005, 0.0, 0.0]\nencoder_resolution = 1e-5\n",
-        1,
+    let scenario = calibration_scenario(
+        &dir,
+        "\n[faults]\ntrue_robot = \"built.toml\"\nnoise_position = 2e-4\n",
     );
-    text.push_str("\n[faults]\ntrue_robot = \"built.toml\"\nnoise_position = 2e-4\n");
-    let scenario = dir.join("cal.toml");
-    std::fs::write(&scenario, text).unwrap();
-    let run = dir.join("run");
-    let o = cdpr(&[
-        "simulate",
-        scenario.to_str().unwrap(),
-        "--summary-only",
-        "--out",
-        run.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let run = simulate_calibration(&dir, &scenario);
     let with_pose = dir.join("with-pose");
     let o = cdpr(&[
         "calibrate",
@@ -550,16 +543,10 @@ fn serve_calibration_of_a_robot_with_pulleys_then_calibrate_from_session_mcap() 
     let drawn = dir.join("drawn.toml");
     let paper = String::from_utf8(cdpr(&["robot"]).stdout).unwrap();
     std::fs::write(&drawn, with_pulleys(&paper)).unwrap();
-    let o = cdpr(&["scenario", "show", "calibration"]);
-    let mut text = String::from_utf8(o.stdout).unwrap();
-    text = text.replacen(
-        "[sensors]\n",
-        "[sensors]\nlength_offset = [0.0, 0.005, 0.0, 0.0]\nencoder_resolution = 1e-5\n",
-        1,
+    let scenario = calibration_scenario(
+        &dir,
+        "\n[supervisor]\nwatchdog_periods = 50\n[faults]\nnoise_position = 2e-4\nnoise_angle = 2e-4\n",
     );
-    text.push_str("\n[supervisor]\nwatchdog_periods = 50\n[faults]\nnoise_position = 2e-4\nnoise_angle = 2e-4\n");
-    let scenario = dir.join("cal.toml");
-    std::fs::write(&scenario, text).unwrap();
     let scenario = scenario.to_str().unwrap();
     let plant = Plant::start(
         scenario,

@@ -56,6 +56,31 @@ fn cable() -> impl Strategy<Value = Cable> {
         .prop_map(|(ax, ay, bx, by)| Cable::new(Vector2::new(ax, ay), Vector2::new(bx, by)))
 }
 
+/// Each Jacobian row of `robot` at `q` is the gradient of its cable's length: a central
+/// difference with h = 1e-6 is accurate to ~1e-9.
+fn jacobian_is_the_lengths_gradient(robot: &CableRobot<4>, q: &Pose) -> Result<(), TestCaseError> {
+    let kin = robot
+        .kinematics(q)
+        .map_err(|e| TestCaseError::fail(e.to_string()))?;
+    let h = 1e-6;
+    for k in 0..3 {
+        let mut dq = Pose::zeros();
+        dq[k] = h;
+        let fd = (robot.cable_lengths(&(q + dq)) - robot.cable_lengths(&(q - dq))) / (2.0 * h);
+        for i in 0..4 {
+            prop_assert!(
+                (fd[i] - kin.jacobian[(i, k)]).abs() < 1e-7,
+                "dl{}/dq{} fd {} J {}",
+                i,
+                k,
+                fd[i],
+                kin.jacobian[(i, k)]
+            );
+        }
+    }
+    Ok(())
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -67,15 +92,7 @@ proptest! {
         robot.cables = cables;
         let Ok(kin) = robot.kinematics(&q) else { return Ok(()) };
         prop_assume!(kin.lengths.min() > 0.05);
-        let h = 1e-6;
-        for k in 0..3 {
-            let mut dq = Pose::zeros();
-            dq[k] = h;
-            let fd = (robot.cable_lengths(&(q + dq)) - robot.cable_lengths(&(q - dq))) / (2.0 * h);
-            for i in 0..4 {
-                prop_assert!((fd[i] - kin.jacobian[(i, k)]).abs() < 1e-7, "dl{}/dq{} fd {} J {}", i, k, fd[i], kin.jacobian[(i, k)]);
-            }
-        }
+        jacobian_is_the_lengths_gradient(&robot, &q)?;
     }
 
     /// Over swivel pulleys (radius up to 5 cm, either way round) the Jacobian is still the
@@ -93,15 +110,7 @@ proptest! {
         }
         let Ok(kin) = robot.kinematics(&q) else { return Ok(()) };
         prop_assume!(kin.lengths.iter().all(|l| l.is_finite()));
-        let h = 1e-6;
-        for k in 0..3 {
-            let mut dq = Pose::zeros();
-            dq[k] = h;
-            let fd = (robot.cable_lengths(&(q + dq)) - robot.cable_lengths(&(q - dq))) / (2.0 * h);
-            for i in 0..4 {
-                prop_assert!((fd[i] - kin.jacobian[(i, k)]).abs() < 1e-7, "dl{}/dq{} fd {} J {}", i, k, fd[i], kin.jacobian[(i, k)]);
-            }
-        }
+        jacobian_is_the_lengths_gradient(&robot, &q)?;
         let point = CableRobot::paper().kinematics(&q).unwrap();
         for c in robot.cables.iter_mut() {
             c.pulley_radius = c.pulley_radius.signum() * 1e-6;
