@@ -24,7 +24,7 @@ use crate::calibration_checks::{
     Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
 };
 use crate::calibration_model::{
-    CableModel, PER_CABLE, PRIOR_ATTACHMENT_M, Pulleys, drawn_params, uncertainty,
+    CableModel, PER_CABLE, Pulleys, drawn_params, prior_parameter, prior_weight, uncertainty,
 };
 use crate::plant::PlantState;
 use crate::robot_file::RobotFile;
@@ -251,7 +251,7 @@ impl CalibrationReport {
 }
 
 /// The length residuals of the geometry fit over its periods (parameters
-/// [`PER_CABLE`] a cable), then the attachments' prior rows ([`PRIOR_ATTACHMENT_M`]).
+/// [`PER_CABLE`] a cable), then the attachments' prior rows ([`PRIOR_ATTACHMENT_M`](crate::calibration_model::PRIOR_ATTACHMENT_M)).
 struct Geometry {
     /// Per period: the pose sensor's pose and the encoders' lengths.
     periods: Vec<(Pose, Vec<Real>)>,
@@ -301,7 +301,7 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Geometry {
                 m.residual_at(i, q, l[i])
             } else {
                 let j = row - data;
-                let k = PER_CABLE * (j / 2) + 3 + j % 2;
+                let k = prior_parameter(j);
                 self.prior_weight * (self.params[k] - self.drawn[k])
             }
         }))
@@ -321,7 +321,7 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Geometry {
             }
         }
         for r in 0..2 * n {
-            j[(data + r, PER_CABLE * (r / 2) + 3 + r % 2)] = self.prior_weight;
+            j[(data + r, prior_parameter(r))] = self.prior_weight;
         }
         Some(j)
     }
@@ -386,9 +386,9 @@ pub fn calibrate(
     let before = rms_of(&problem);
     // twice: the prior's weight is the residual's scale over the prior's, the residual
     // that of the fit before
-    problem.prior_weight = before.max(1e-9) / PRIOR_ATTACHMENT_M;
+    problem.prior_weight = prior_weight(before);
     let (mut problem, _) = LevenbergMarquardt::new().minimize(problem);
-    problem.prior_weight = rms_of(&problem).max(1e-9) / PRIOR_ATTACHMENT_M;
+    problem.prior_weight = prior_weight(rms_of(&problem));
     let (problem, report) = LevenbergMarquardt::new().minimize(problem);
     let fitted = problem.params();
     let all = problem.residuals().unwrap_or_default();

@@ -150,6 +150,18 @@ impl CableModel<'_> {
 /// standard error of about this (and is reported as not observable).
 pub const PRIOR_ATTACHMENT_M: Real = 0.01;
 
+/// The parameter that prior row `j` (0 to `2 N`) of a fit holds near its drawing: cable
+/// `j / 2`'s attachment x, then y.
+pub fn prior_parameter(j: usize) -> usize {
+    PER_CABLE * (j / 2) + 3 + j % 2
+}
+
+/// The prior rows' weight for a fit whose length residual is `rms` (m): the residual's
+/// scale over the prior's, so that an attachment the lengths observe is decided by them.
+pub fn prior_weight(rms: Real) -> Real {
+    rms.max(1e-9) / PRIOR_ATTACHMENT_M
+}
+
 /// The standard errors of a fit (`s^2 (J^T J)^-1` with the prior rows in `J`), and the
 /// combinations of parameters it cannot separate: eigenvectors of the covariance whose
 /// standard error exceeds [`OBSERVABLE_LENGTH_M`], named by their largest components.

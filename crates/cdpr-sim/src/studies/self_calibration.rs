@@ -23,7 +23,7 @@ use crate::calibration_checks::{
     Validation, check_samples, held_out, misfit_warnings, residual_autocorrelation,
 };
 use crate::calibration_model::{
-    CableModel, PER_CABLE, PRIOR_ATTACHMENT_M, Pulleys, drawn_params, uncertainty,
+    CableModel, PER_CABLE, Pulleys, drawn_params, prior_parameter, prior_weight, uncertainty,
 };
 use crate::robot_file::RobotFile;
 use cdpr_core::math::{Pose, Real, Twist};
@@ -49,7 +49,7 @@ pub const TWIST_SPAN: usize = 5;
 /// every period's pose is solved by Gauss-Newton (warm from the last solution), and the
 /// Jacobian is the geometry's with each period's pose directions projected out,
 /// `(I - J_q J_q^+) J_g`. Period 0's pose is known and not projected. The attachments'
-/// prior rows ([`PRIOR_ATTACHMENT_M`]) follow the lengths.
+/// prior rows ([`PRIOR_ATTACHMENT_M`](crate::calibration_model::PRIOR_ATTACHMENT_M)) follow the lengths.
 struct Projected {
     lengths: Vec<Vec<Real>>,
     known: Pose,
@@ -109,7 +109,7 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Projected {
                 g.residual_at(i, &self.poses[k], self.lengths[k][i])
             } else {
                 let j = row - data;
-                let k = PER_CABLE * (j / 2) + 3 + j % 2;
+                let k = prior_parameter(j);
                 self.prior_weight * (self.params[k] - self.drawn[k])
             }
         }))
@@ -148,7 +148,7 @@ impl LeastSquaresProblem<Real, Dyn, Dyn> for Projected {
             j.view_mut((k * n, 0), (n, PER_CABLE * n)).copy_from(&block);
         }
         for r in 0..2 * n {
-            j[(data + r, PER_CABLE * (r / 2) + 3 + r % 2)] = self.prior_weight;
+            j[(data + r, prior_parameter(r))] = self.prior_weight;
         }
         Some(j)
     }
@@ -225,9 +225,9 @@ pub fn calibrate_from_lengths(
     let before = rms_of(&problem);
     // twice: the prior's weight is the residual's scale over the prior's, the residual
     // that of the fit before
-    problem.prior_weight = before.max(1e-9) / PRIOR_ATTACHMENT_M;
+    problem.prior_weight = prior_weight(before);
     let (mut problem, _) = LevenbergMarquardt::new().minimize(problem);
-    problem.prior_weight = rms_of(&problem).max(1e-9) / PRIOR_ATTACHMENT_M;
+    problem.prior_weight = prior_weight(rms_of(&problem));
     let (mut problem, mut report) = LevenbergMarquardt::new().minimize(problem);
     // lengths alone rarely observe the attachments (the poses absorb them): when they do
     // not, they are held as drawn and the rest fitted again
