@@ -100,3 +100,24 @@ fn serve_on_lengths_off_the_drawings_holds_the_body_and_ends_estimation_failed()
         .fold(0.0, f64::max);
     assert!(moved < 5e-3, "the body moved {moved} m");
 }
+
+/// A declared start pose where no tensions hold the body (outside the frame: a typo) would
+/// leave the hold before the first pose nothing to carry the weight with; it is refused
+/// with one sentence before any folder is made or the robot is contacted (it was taken).
+#[test]
+fn a_start_pose_the_cables_cannot_hold_is_refused_before_the_robot() {
+    let dir = scratch("first-session-start");
+    let out = dir.join("s");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_cdpr-aan"))
+        .args(["serve", "sim1", "--robot", "127.0.0.1:9", "--wait", "0.2"])
+        .args(["--start-pose", "1e3,0,0", "--out"])
+        .arg(&out)
+        .stdin(std::process::Stdio::null())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("the start pose (1000, 0, 0)"), "{stderr}");
+    assert!(!stderr.contains("no robot answered"), "{stderr}");
+    assert!(!out.exists());
+}

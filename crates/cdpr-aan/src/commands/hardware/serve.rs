@@ -264,7 +264,30 @@ pub(super) fn serve_n<const N: usize>(
         },
     );
     config.stop_hold_time = scenario.supervisor.hold_ramp_time;
-    config.start_pose = Some(start_pose.unwrap_or(trajectory.sample(0.0).pose));
+    let start = start_pose.unwrap_or(trajectory.sample(0.0).pose);
+    // before the first pose the hold carries the weight there: a start pose where no
+    // tensions can (outside the frame, or a typo) is refused before the robot is contacted
+    let holdable = nominal.kinematics(&start).ok().and_then(|kin| {
+        cdpr_core::tension::distribute(
+            &kin,
+            &(-nominal.gravity_wrench()),
+            nominal.tension_min,
+            nominal.tension_max,
+            cdpr_core::tension::TensionMethod::Bounded,
+        )
+        .ok()
+    });
+    if holdable.is_none() {
+        bail!(
+            "the start pose ({}, {}, {}) is outside what the robot's cables can hold: no tensions within [{}, {}] N carry the body's weight there (--start-pose, or the trajectory's start)",
+            start.x,
+            start.y,
+            start.z,
+            nominal.tension_min,
+            nominal.tension_max
+        );
+    }
+    config.start_pose = Some(start);
     // everything that can be refused is checked before the robot is contacted: the view's
     // port, the output folder, the socket
     let live = match args.view {
